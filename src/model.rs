@@ -1,0 +1,398 @@
+//! The vehicle model built from the parameter file (pure): Fossen's matrices, the thruster
+//! allocation, and the saturation box the thrusters can deliver at every heading.
+//!
+//! Used by the control law (allocation, gravity compensation), the certificate (per-axis bounds)
+//! and the SITL plant (the full 6-DOF dynamics).
+
+use crate::params::{Params, ParamsError};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3, Vector6};
+
+/// Skew-symmetric cross-product matrix: `skew(a) b = a x b`.
+pub fn skew(a: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -a.z, a.y, a.z, 0.0, -a.x, -a.y, a.x, 0.0)
+}
+
+/// Rotation body (FRD) -> world (NED) from roll, pitch, yaw (zyx convention): Fossen's J1.
+pub fn rotation(phi: f64, theta: f64, psi: f64) -> Matrix3<f64> {
+    let (sf, cf) = phi.sin_cos();
+    let (st, ct) = theta.sin_cos();
+    let (sp, cp) = psi.sin_cos();
+    Matrix3::new(
+        cp * ct,
+        -sp * cf + cp * st * sf,
+        sp * sf + cp * cf * st,
+        sp * ct,
+        cp * cf + sf * st * sp,
+        -cp * sf + st * sp * cf,
+        -st,
+        ct * sf,
+        ct * cf,
+    )
+}
+
+/// Euler-angle rate transform (body rates -> Euler angle rates): Fossen's J2.
+/// Singular at theta = +-90 degrees, which a passive-pitch ROV does not reach.
+pub fn euler_rate_transform(phi: f64, theta: f64) -> Matrix3<f64> {
+    let (sf, cf) = phi.sin_cos();
+    let (tt, ct) = (theta.tan(), theta.cos());
+    Matrix3::new(1.0, sf * tt, cf * tt, 0.0, cf, -sf, 0.0, sf / ct, cf / ct)
+}
+
+/// The full kinematic transform J(eta) = diag(J1, J2).
+pub fn kinematics(eta: &Vector6<f64>) -> Matrix6<f64> {
+    let mut j = Matrix6::zeros();
+    j.fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&rotation(eta[3], eta[4], eta[5]));
+    j.fixed_view_mut::<3, 3>(3, 3)
+        .copy_from(&euler_rate_transform(eta[3], eta[4]));
+    j
+}
+
+/// Wraps an angle to (-pi, pi].
+pub fn wrap_angle(a: f64) -> f64 {
+    let two_pi = std::f64::consts::TAU;
+    let mut r = a.rem_euclid(two_pi);
+    if r > std::f64::consts::PI {
+        r -= two_pi;
+    }
+    r
+}
+
+/// Fossen's model of one vehicle plus its thrusters.
+#[derive(Debug, Clone)]
+pub struct VehicleModel {
+    /// Rigid-body inertia M_RB.
+    pub m_rb: Matrix6<f64>,
+    /// Added mass M_A (positive semi-definite).
+    pub m_a: Matrix6<f64>,
+    /// Total inertia M = M_RB + M_A.
+    pub m: Matrix6<f64>,
+    /// M^-1, precomputed for the integrator.
+    pub m_inv: Matrix6<f64>,
+    /// Linear damping D_l (positive semi-definite, diagonal).
+    pub d_lin: Vector6<f64>,
+    /// Quadratic damping magnitudes (positive): D_n(nu) = diag(d_quad .* |nu|).
+    pub d_quad: Vector6<f64>,
+    /// Weight W (N).
+    pub weight: f64,
+    /// Buoyancy B (N).
+    pub buoyancy: f64,
+    /// Centre of gravity (m, FRD).
+    pub r_g: Vector3<f64>,
+    /// Centre of buoyancy (m, FRD).
+    pub r_b: Vector3<f64>,
+    /// Allocation matrix (6 x n): body wrench = `allocation * thrusts`.
+    pub allocation: DMatrix<f64>,
+    /// Least-squares (minimum-norm) inverse of the allocation (n x 6).
+    pub allocation_pinv: DMatrix<f64>,
+    /// Largest forward thrust per thruster (N).
+    pub max_forward: DVector<f64>,
+    /// Largest reverse thrust per thruster, positive (N).
+    pub max_reverse: DVector<f64>,
+}
+
+/// Headings checked when testing a world-frame box against the thrusters (every 0.25 degree).
+const HEADING_STEPS: usize = 1440;
+
+impl VehicleModel {
+    /// Builds the model and checks that the thrusters can be allocated.
+    pub fn new(params: &Params) -> Result<Self, ParamsError> {
+        let v = &params.vehicle;
+        let r_g = Vector3::from(v.cog);
+        let mut m_rb = Matrix6::zeros();
+        m_rb.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(Matrix3::identity() * v.mass));
+        m_rb.fixed_view_mut::<3, 3>(0, 3)
+            .copy_from(&(-v.mass * skew(&r_g)));
+        m_rb.fixed_view_mut::<3, 3>(3, 0)
+            .copy_from(&(v.mass * skew(&r_g)));
+        m_rb.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&Matrix3::from_diagonal(&Vector3::from(v.inertia)));
+        let m_a = Matrix6::from_diagonal(&-Vector6::from(v.added_mass));
+        let m = m_rb + m_a;
+        let m_inv = m
+            .try_inverse()
+            .ok_or_else(|| ParamsError::invalid("vehicle", "inertia matrix M is singular"))?;
+
+        let n = params.thrusters.len();
+        let mut allocation = DMatrix::zeros(6, n);
+        let mut max_forward = DVector::zeros(n);
+        let mut max_reverse = DVector::zeros(n);
+        for (i, t) in params.thrusters.iter().enumerate() {
+            let d = Vector3::from(t.direction);
+            let r = Vector3::from(t.position);
+            let moment = r.cross(&d);
+            for k in 0..3 {
+                allocation[(k, i)] = d[k];
+                allocation[(k + 3, i)] = moment[k];
+            }
+            max_forward[i] = t.max_forward;
+            max_reverse[i] = t.max_reverse;
+        }
+        let allocation_pinv = allocation
+            .clone()
+            .pseudo_inverse(1e-9)
+            .map_err(|e| ParamsError::invalid("thrusters", format!("allocation failed: {e}")))?;
+        let model = Self {
+            m_rb,
+            m_a,
+            m,
+            m_inv,
+            d_lin: -Vector6::from(v.linear_damping),
+            d_quad: -Vector6::from(v.quadratic_damping),
+            weight: v.weight,
+            buoyancy: v.buoyancy,
+            r_g,
+            r_b: Vector3::from(v.cob),
+            allocation,
+            allocation_pinv,
+            max_forward,
+            max_reverse,
+        };
+        // Every controlled body axis (X, Y, Z, N) must be reachable by the thrusters.
+        for (row, name) in [(0, "x"), (1, "y"), (2, "z"), (5, "yaw")] {
+            let mut w = Vector6::zeros();
+            w[row] = 1.0;
+            let got = &model.allocation
+                * (&model.allocation_pinv * DVector::from_column_slice(w.as_slice()));
+            if (got[row] - 1.0).abs() > 1e-6 {
+                return Err(ParamsError::invalid(
+                    "thrusters",
+                    format!("the thrusters cannot produce force on the {name} axis"),
+                ));
+            }
+        }
+        Ok(model)
+    }
+
+    /// Number of thrusters.
+    pub fn thruster_count(&self) -> usize {
+        self.max_forward.len()
+    }
+
+    /// Coriolis-centripetal matrix C(nu) = C_RB(nu) + C_A(nu), in Fossen's parametrisation
+    /// that is skew-symmetric for any symmetric M.
+    pub fn coriolis(&self, nu: &Vector6<f64>) -> Matrix6<f64> {
+        let m = &self.m;
+        let nu1 = nu.fixed_rows::<3>(0).into_owned();
+        let nu2 = nu.fixed_rows::<3>(3).into_owned();
+        let m11 = m.fixed_view::<3, 3>(0, 0);
+        let m12 = m.fixed_view::<3, 3>(0, 3);
+        let m21 = m.fixed_view::<3, 3>(3, 0);
+        let m22 = m.fixed_view::<3, 3>(3, 3);
+        let a = skew(&(m11 * nu1 + m12 * nu2));
+        let b = skew(&(m21 * nu1 + m22 * nu2));
+        let mut c = Matrix6::zeros();
+        c.fixed_view_mut::<3, 3>(0, 3).copy_from(&-a);
+        c.fixed_view_mut::<3, 3>(3, 0).copy_from(&-a);
+        c.fixed_view_mut::<3, 3>(3, 3).copy_from(&-b);
+        c
+    }
+
+    /// Damping force D(nu) nu (positive dissipation), linear plus quadratic.
+    pub fn damping_force(&self, nu: &Vector6<f64>) -> Vector6<f64> {
+        Vector6::from_fn(|i, _| (self.d_lin[i] + self.d_quad[i] * nu[i].abs()) * nu[i])
+    }
+
+    /// Restoring forces g(eta) in the body frame (Fossen eq. 4.6; W, B from the file).
+    pub fn restoring(&self, eta: &Vector6<f64>) -> Vector6<f64> {
+        let (phi, theta) = (eta[3], eta[4]);
+        let (w, b) = (self.weight, self.buoyancy);
+        let (rg, rb) = (&self.r_g, &self.r_b);
+        let (sf, cf) = phi.sin_cos();
+        let (st, ct) = theta.sin_cos();
+        Vector6::new(
+            (w - b) * st,
+            -(w - b) * ct * sf,
+            -(w - b) * ct * cf,
+            -(rg.y * w - rb.y * b) * ct * cf + (rg.z * w - rb.z * b) * ct * sf,
+            (rg.z * w - rb.z * b) * st + (rg.x * w - rb.x * b) * ct * cf,
+            -(rg.x * w - rb.x * b) * ct * sf - (rg.y * w - rb.y * b) * st,
+        )
+    }
+
+    /// Thrust per thruster for a body wrench, least squares, clamped to each thruster's limits.
+    pub fn allocate(&self, wrench: &Vector6<f64>) -> DVector<f64> {
+        let mut f = &self.allocation_pinv * DVector::from_column_slice(wrench.as_slice());
+        for i in 0..f.len() {
+            f[i] = f[i].clamp(-self.max_reverse[i], self.max_forward[i]);
+        }
+        f
+    }
+
+    /// Body wrench produced by the given thrusts.
+    pub fn wrench(&self, thrusts: &DVector<f64>) -> Vector6<f64> {
+        let w = &self.allocation * thrusts;
+        Vector6::from_column_slice(w.as_slice())
+    }
+
+    /// The gravity/buoyancy compensation the controller adds at level attitude (body frame).
+    pub fn level_compensation(&self) -> Vector6<f64> {
+        let mut g = self.restoring(&Vector6::zeros());
+        // Roll and pitch are passive: only compensate the controlled axes.
+        g[3] = 0.0;
+        g[4] = 0.0;
+        g
+    }
+
+    /// For each thruster, the thrust needed at worst over a world-frame box `t` (x, y, z, yaw)
+    /// at every heading, on top of the level compensation: `(largest forward, largest reverse)`.
+    fn worst_thrusts(&self, t: &[f64; 4]) -> Vec<(f64, f64)> {
+        let comp = &self.allocation_pinv
+            * DVector::from_column_slice(self.level_compensation().as_slice());
+        let a = &self.allocation_pinv;
+        (0..self.thruster_count())
+            .map(|i| {
+                let mut worst = 0.0f64;
+                for k in 0..HEADING_STEPS {
+                    let psi = std::f64::consts::TAU * k as f64 / HEADING_STEPS as f64;
+                    let (s, c) = psi.sin_cos();
+                    // World x and y map into the body as R(psi)^T.
+                    let from_x = a[(i, 0)] * c - a[(i, 1)] * s;
+                    let from_y = a[(i, 0)] * s + a[(i, 1)] * c;
+                    let spread = from_x.abs() * t[0]
+                        + from_y.abs() * t[1]
+                        + a[(i, 2)].abs() * t[2]
+                        + a[(i, 5)].abs() * t[3];
+                    worst = worst.max(spread);
+                }
+                // 0.25 degree steps: inflate by 1/cos(step/2) to cover the headings in between.
+                let inflate = 1.0 / (std::f64::consts::TAU / HEADING_STEPS as f64 / 2.0).cos();
+                let worst = worst * inflate;
+                (comp[i] + worst, -comp[i] + worst)
+            })
+            .collect()
+    }
+
+    /// Checks that the world-frame saturation box `t` (x, y, z in N, yaw in N m) plus the
+    /// gravity compensation is within every thruster's limits at every heading.
+    pub fn check_saturation_box(&self, t: &[f64; 4]) -> Result<(), ParamsError> {
+        for (i, (fwd, rev)) in self.worst_thrusts(t).into_iter().enumerate() {
+            if fwd > self.max_forward[i] + 1e-9 || rev > self.max_reverse[i] + 1e-9 {
+                return Err(ParamsError::invalid(
+                    "control.saturation",
+                    format!(
+                        "box {t:?} is not attainable at every heading: thruster {} would need \
+                         {fwd:.1} N forward / {rev:.1} N reverse (limits {:.1} / {:.1} N)",
+                        i + 1,
+                        self.max_forward[i],
+                        self.max_reverse[i]
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The largest box, in proportion to what each axis can get alone, that the thrusters
+    /// deliver at every heading with the gravity compensation on top.
+    pub fn attainable_box(&self) -> [f64; 4] {
+        let unit = |axis: usize| {
+            let mut t = [0.0; 4];
+            t[axis] = 1.0;
+            self.largest_scale(&t)
+        };
+        let alone = [unit(0), unit(1), unit(2), unit(3)];
+        let s = self.largest_scale(&alone);
+        alone.map(|x| x * s)
+    }
+
+    /// Largest s with `s * shape` attainable (the thrust needed is linear in s).
+    fn largest_scale(&self, shape: &[f64; 4]) -> f64 {
+        let comp = &self.allocation_pinv
+            * DVector::from_column_slice(self.level_compensation().as_slice());
+        let spread = self.worst_thrusts(shape);
+        let mut s = f64::INFINITY;
+        for (i, (fwd, rev)) in spread.into_iter().enumerate() {
+            let per_unit_fwd = fwd - comp[i];
+            let per_unit_rev = rev + comp[i];
+            if per_unit_fwd > 1e-12 {
+                s = s.min((self.max_forward[i] - comp[i]) / per_unit_fwd);
+            }
+            if per_unit_rev > 1e-12 {
+                s = s.min((self.max_reverse[i] + comp[i]) / per_unit_rev);
+            }
+        }
+        s.max(0.0)
+    }
+
+    /// Per-axis inertia seen by the controller on x, y, z, yaw: rigid body plus added mass.
+    pub fn axis_inertia(&self) -> [f64; 4] {
+        [
+            self.m[(0, 0)],
+            self.m[(1, 1)],
+            self.m[(2, 2)],
+            self.m[(5, 5)],
+        ]
+    }
+
+    /// Per-axis (linear, quadratic) damping on x, y, z, yaw.
+    pub fn axis_damping(&self) -> [(f64, f64); 4] {
+        [0, 1, 2, 5].map(|i| (self.d_lin[i], self.d_quad[i]))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bluerov2() -> VehicleModel {
+        let p = Params::load(concat!(env!("CARGO_MANIFEST_DIR"), "/params/bluerov2.toml")).unwrap();
+        VehicleModel::new(&p).unwrap()
+    }
+
+    #[test]
+    fn wrap_angle_range() {
+        use std::f64::consts::PI;
+        assert!((wrap_angle(3.0 * PI) - PI).abs() < 1e-12);
+        assert!((wrap_angle(-PI) - PI).abs() < 1e-12);
+        assert!((wrap_angle(0.5) - 0.5).abs() < 1e-12);
+        assert!((wrap_angle(-7.0) - (-7.0 + 2.0 * PI)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn coriolis_is_skew_symmetric() {
+        let m = bluerov2();
+        let nu = Vector6::new(0.3, -0.2, 0.1, 0.05, -0.02, 0.4);
+        let c = m.coriolis(&nu);
+        assert!((c + c.transpose()).norm() < 1e-12);
+        // Coriolis forces do no work.
+        assert!(nu.dot(&(c * nu)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rotation_is_orthonormal_and_yaw_only_matches() {
+        let r = rotation(0.1, -0.2, 1.3);
+        assert!((r * r.transpose() - Matrix3::identity()).norm() < 1e-12);
+        let y = rotation(0.0, 0.0, std::f64::consts::FRAC_PI_2);
+        // Body forward points world east at yaw 90 degrees.
+        assert!((y * Vector3::x() - Vector3::y()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn bluerov2_cannot_pitch_but_reaches_controlled_axes() {
+        let m = bluerov2();
+        assert!(m.allocation.row(4).norm() < 1e-12);
+        let w = Vector6::new(10.0, -5.0, 8.0, 0.0, 0.0, 1.0);
+        let f = &m.allocation_pinv * DVector::from_column_slice(w.as_slice());
+        let back = m.wrench(&f);
+        for i in [0, 1, 2, 5] {
+            assert!((back[i] - w[i]).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn positively_buoyant_vehicle_needs_downward_compensation() {
+        let m = bluerov2();
+        // W - B = -2 N: to stay put the thrusters push down (+z in NED) by 2 N.
+        assert!((m.level_compensation()[2] - 2.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn attainable_box_is_attainable_and_tight() {
+        let m = bluerov2();
+        let b = m.attainable_box();
+        m.check_saturation_box(&b).unwrap();
+        assert!(m.check_saturation_box(&b.map(|x| x * 1.01)).is_err());
+    }
+}
