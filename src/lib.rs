@@ -10,6 +10,11 @@
 //! machine fed with messages and clock ticks, so that it can be tested and fuzzed without sockets.
 
 pub mod certificate;
+pub mod contract;
 pub mod control;
+pub mod link;
 pub mod model;
 pub mod params;
+pub mod runner;
+pub mod sim;
+pub mod vehicle;

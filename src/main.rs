@@ -1,1 +1,166 @@
-fn main() {}
+//! rovbridge: command-line entry point. Parses the CLI, sets up tracing, loads and validates
+//! parameters, binds links and hands over to the library.
+
+use anyhow::Context;
+use clap::{Args, Parser, Subcommand};
+use rovbridge::link::{Link, LinkAddr};
+use rovbridge::params::Params;
+use rovbridge::vehicle::Vehicle;
+use std::path::PathBuf;
+
+/// MAVLink vehicle endpoint for ROVs: delayed saturated PD control with a certified domain of
+/// attraction.
+#[derive(Debug, Parser)]
+#[command(name = "rovbridge", version)]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Run the vehicle endpoint between a ground station and a vehicle.
+    Run(RunArgs),
+    /// Run the endpoint against a simulated vehicle (rov-sitl as a child process).
+    Sim(SimArgs),
+}
+
+#[derive(Debug, Args)]
+struct CommonArgs {
+    /// Parameter file.
+    #[arg(long, default_value = "params/bluerov2.toml")]
+    params: PathBuf,
+    /// Ground-station link (udpin:, udpout:, serial:PORT:BAUD).
+    #[arg(long, default_value = "udpout:127.0.0.1:14550")]
+    gcs: LinkAddr,
+}
+
+#[derive(Debug, Args)]
+struct RunArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Vehicle (plant) link.
+    #[arg(long, default_value = "udpin:127.0.0.1:14660")]
+    plant: LinkAddr,
+}
+
+#[derive(Debug, Args)]
+struct SimArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Real-time speed-up of the simulator.
+    #[arg(long, default_value_t = 1.0)]
+    speedup: f64,
+    /// Run the simulator in lockstep with the bridge (as fast as the loop goes).
+    #[arg(long)]
+    lockstep: bool,
+    /// rov-sitl binary (default: beside this executable).
+    #[arg(long)]
+    sitl: Option<PathBuf>,
+    /// Link delay profile passed to rov-sitl (see rov-sitl --help).
+    #[arg(long = "link-delay")]
+    link_delay: Vec<String>,
+    /// Link loss probability passed to rov-sitl.
+    #[arg(long = "link-loss")]
+    link_loss: Vec<String>,
+    /// Link model seed passed to rov-sitl.
+    #[arg(long = "link-seed")]
+    link_seed: Option<u64>,
+}
+
+fn main() -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    match cli.command {
+        Cmd::Run(a) => rt.block_on(run(a)),
+        Cmd::Sim(a) => rt.block_on(sim(a)),
+    }
+}
+
+fn load(path: &PathBuf) -> anyhow::Result<Params> {
+    Params::load(path).with_context(|| format!("loading {}", path.display()))
+}
+
+async fn run(a: RunArgs) -> anyhow::Result<()> {
+    let params = load(&a.common.params)?;
+    let vehicle = make_vehicle(params, &a.common.params)?;
+    let gcs = Link::open(&a.common.gcs).await?;
+    let plant = Link::open(&a.plant).await?;
+    println!("rovbridge ready gcs={} plant={}", gcs.local, plant.local);
+    rovbridge::runner::run(vehicle, gcs, plant, shutdown_signal()).await?;
+    Ok(())
+}
+
+async fn sim(a: SimArgs) -> anyhow::Result<()> {
+    let params = load(&a.common.params)?;
+    let vehicle = make_vehicle(params, &a.common.params)?;
+    let mut extra = vec!["--speedup".to_string(), a.speedup.to_string()];
+    if a.lockstep {
+        extra.push("--lockstep".into());
+    }
+    for d in &a.link_delay {
+        extra.extend(["--link-delay".into(), d.clone()]);
+    }
+    for l in &a.link_loss {
+        extra.extend(["--link-loss".into(), l.clone()]);
+    }
+    if let Some(s) = a.link_seed {
+        extra.extend(["--link-seed".into(), s.to_string()]);
+    }
+    let sitl = a.sitl.unwrap_or_else(rovbridge::sim::default_sitl_binary);
+    let (plant, mut child) = rovbridge::sim::start_sitl(&sitl, &a.common.params, &extra).await?;
+    let gcs = Link::open(&a.common.gcs).await?;
+    println!("rovbridge ready gcs={} plant={}", gcs.local, plant.local);
+    let stop = async {
+        tokio::select! {
+            _ = shutdown_signal() => None,
+            status = child.wait() => Some(status),
+        }
+    };
+    let (tx, rx) = tokio::sync::oneshot::channel();
+    let stop = async move {
+        let r = stop.await;
+        let _ = tx.send(r);
+    };
+    rovbridge::runner::run(vehicle, gcs, plant, stop).await?;
+    match rx.await.ok().flatten() {
+        Some(Ok(status)) => anyhow::bail!("rov-sitl exited unexpectedly: {status}"),
+        Some(Err(e)) => anyhow::bail!("rov-sitl: {e}"),
+        None => {
+            // Ctrl-C or SIGTERM: stop the simulator the same way and wait for it.
+            if let Some(pid) = child.id() {
+                // SAFETY: kill(2) on our own child's pid has no memory-safety preconditions.
+                unsafe { libc::kill(pid as i32, libc::SIGTERM) };
+            }
+            if tokio::time::timeout(std::time::Duration::from_secs(5), child.wait()).await.is_err() {
+                let _ = child.start_kill();
+                let _ = child.wait().await;
+            }
+            eprintln!("rovbridge: stopped");
+            Ok(())
+        }
+    }
+}
+
+fn make_vehicle(params: Params, path: &std::path::Path) -> anyhow::Result<Vehicle> {
+    let gate = rovbridge::vehicle::CertificateGate::for_params(&params, path);
+    Ok(Vehicle::new(params, Box::new(gate))?)
+}
+
+async fn shutdown_signal() {
+    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+        .expect("SIGTERM handler");
+    tokio::select! {
+        _ = tokio::signal::ctrl_c() => {}
+        _ = term.recv() => {}
+    }
+}

@@ -1,1 +1,202 @@
-fn main() {}
+//! rov-sitl: the simulated ROV as a process. It talks MAVLink to the bridge over UDP or serial,
+//! in real time (optionally sped up) or in lockstep with the bridge.
+//!
+//! Lockstep: the simulator owns time. It runs the physics to the next event; when a state
+//! sample is delivered it waits (in wall time, simulated time frozen) for the bridge's command
+//! for that sample, so the bridge's compute time costs no simulated time and runs repeat.
+
+use anyhow::Context;
+use clap::Parser;
+use rov_sitl::sim::{LogEvent, Nanos, VehicleSim};
+use rovbridge::contract;
+use rovbridge::link::{Link, LinkAddr};
+use rovbridge::model::VehicleModel;
+use rovbridge::params::{parse_directed_delay, parse_directed_probability, Directed, DelaySpec, Params};
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Duration;
+use tokio::time::Instant;
+
+/// Simulated BlueROV-class vehicle for rovbridge.
+#[derive(Debug, Parser)]
+#[command(name = "rov-sitl", version)]
+struct Args {
+    /// Parameter file (vehicle, thrusters, [sitl], [link]).
+    #[arg(long, default_value = "params/bluerov2.toml")]
+    params: PathBuf,
+    /// Link to the bridge: udpin:HOST:PORT, udpout:HOST:PORT or serial:PORT:BAUD.
+    #[arg(long)]
+    link: LinkAddr,
+    /// Lockstep with the bridge instead of real time.
+    #[arg(long)]
+    lockstep: bool,
+    /// Real-time speed-up factor.
+    #[arg(long, default_value_t = 1.0)]
+    speedup: f64,
+    /// Stop after this many simulated seconds.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// In lockstep, how long to wait for the bridge's command for a sample (ms, wall time).
+    #[arg(long, default_value_t = 500)]
+    lockstep_timeout_ms: u64,
+    /// One-way delay profile, both directions unless prefixed with `state=` or `command=`.
+    #[arg(long = "link-delay", value_parser = parse_directed_delay)]
+    link_delay: Vec<Directed<DelaySpec>>,
+    /// Loss probability, both directions unless prefixed with `state=` or `command=`.
+    #[arg(long = "link-loss", value_parser = parse_directed_probability)]
+    link_loss: Vec<Directed<f64>>,
+    /// Seed of the link model.
+    #[arg(long = "link-seed")]
+    link_seed: Option<u64>,
+    /// Write vehicle-side events (commands applied, stale commands, timeouts) as JSON lines.
+    #[arg(long)]
+    log: Option<PathBuf>,
+}
+
+fn main() -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let args = Args::parse();
+    let mut params = Params::load(&args.params)?;
+    params
+        .link
+        .apply_cli(args.link_seed, &args.link_delay, &args.link_loss);
+    params.validate().context("parameters after command-line overrides")?;
+    if !(args.speedup > 0.0 && args.speedup.is_finite()) {
+        anyhow::bail!("--speedup must be > 0");
+    }
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    rt.block_on(run(args, params))
+}
+
+async fn run(args: Args, params: Params) -> anyhow::Result<()> {
+    let model = VehicleModel::new(&params)?;
+    let mut sim = VehicleSim::new(&params)?;
+    let mut link = Link::open(&args.link).await?;
+    println!("rov-sitl ready link={} local={}", args.link, link.local);
+    let mut log = match &args.log {
+        Some(p) => Some(std::io::BufWriter::new(
+            std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?,
+        )),
+        None => None,
+    };
+    let end: Option<Nanos> = args.duration.map(|s| (s * 1e9) as Nanos);
+    let wall0 = Instant::now();
+    let sim_now_wall = |w: Instant| -> Nanos {
+        (w.duration_since(wall0).as_secs_f64() * args.speedup * 1e9) as Nanos
+    };
+    let shutdown = shutdown_signal();
+    tokio::pin!(shutdown);
+    loop {
+        if end.is_some_and(|e| sim.now() >= e) {
+            break;
+        }
+        let next = end.map_or(sim.next_event(), |e| sim.next_event().min(e));
+        if args.lockstep {
+            for d in sim.advance_to(next) {
+                link.tx.send_frame(&d.bytes);
+                if let Some(stamp) = d.sample {
+                    let deadline = Instant::now() + Duration::from_millis(args.lockstep_timeout_ms);
+                    // Simulated time stands still until the bridge answers this sample.
+                    loop {
+                        tokio::select! {
+                            _ = &mut shutdown => return finish(&mut sim, &mut log),
+                            r = tokio::time::timeout_at(deadline, link.rx.recv()) => match r {
+                                Err(_) => break,
+                                Ok(Err(e)) => {
+                                    tracing::warn!(cause = %e, "link error");
+                                    break;
+                                }
+                                Ok(Ok(m)) => {
+                                    if let mavlink::dialects::common::MavMessage::HIL_ACTUATOR_CONTROLS(c) = &m.message {
+                                        let cmd = contract::parse_command(c, &model);
+                                        let answered = cmd.origin == stamp;
+                                        sim.on_command(cmd);
+                                        if answered {
+                                            break;
+                                        }
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        } else {
+            let wake = wall0 + Duration::from_secs_f64(next as f64 * 1e-9 / args.speedup);
+            tokio::select! {
+                _ = &mut shutdown => break,
+                _ = tokio::time::sleep_until(wake) => {
+                    for d in sim.advance_to(next) {
+                        link.tx.send_frame(&d.bytes);
+                    }
+                }
+                r = link.rx.recv() => match r {
+                    Ok(m) => {
+                        if let mavlink::dialects::common::MavMessage::HIL_ACTUATOR_CONTROLS(c) = &m.message {
+                            let t = sim_now_wall(Instant::now()).max(sim.now());
+                            for d in sim.advance_to(t) {
+                                link.tx.send_frame(&d.bytes);
+                            }
+                            sim.on_command(contract::parse_command(c, &model));
+                        }
+                    }
+                    Err(e) => tracing::warn!(cause = %e, "link error"),
+                },
+            }
+        }
+        write_log(&mut sim, &mut log)?;
+    }
+    finish(&mut sim, &mut log)
+}
+
+fn write_log(
+    sim: &mut VehicleSim,
+    log: &mut Option<std::io::BufWriter<std::fs::File>>,
+) -> anyhow::Result<()> {
+    let events: Vec<LogEvent> = sim.drain_log();
+    if let Some(w) = log {
+        for e in events {
+            serde_json::to_writer(&mut *w, &e)?;
+            w.write_all(b"\n")?;
+        }
+    }
+    Ok(())
+}
+
+fn finish(
+    sim: &mut VehicleSim,
+    log: &mut Option<std::io::BufWriter<std::fs::File>>,
+) -> anyhow::Result<()> {
+    write_log(sim, log)?;
+    if let Some(w) = log {
+        w.flush()?;
+    }
+    let s = sim.plant().sample();
+    println!(
+        "rov-sitl done t={:.3}s eta=[{:.3}, {:.3}, {:.3}, {:.3}, {:.3}, {:.3}]",
+        sim.now() as f64 * 1e-9,
+        s.eta[0],
+        s.eta[1],
+        s.eta[2],
+        s.eta[3],
+        s.eta[4],
+        s.eta[5]
+    );
+    Ok(())
+}
+
+async fn shutdown_signal() {
+    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+        .expect("SIGTERM handler");
+    tokio::select! {
+        _ = tokio::signal::ctrl_c() => {}
+        _ = term.recv() => {}
+    }
+}

@@ -1,5 +1,549 @@
-//! The domain-of-attraction certificate (pure): LMIs assembled per axis, solved with clarabel.
+//! The domain-of-attraction certificate (pure: no tokio, no MAVLink).
+//!
+//! Per axis (x, y, z, yaw) the LMIs of one of two formulations are assembled from the params
+//! file and solved with clarabel's SDP cones:
+//! - [`Formulation::Global`]: a Lur'e-Postnikov/descriptor functional ([`global`]) that, when
+//!   feasible, certifies every position error for speeds up to a bound;
+//! - [`Formulation::Theorem1`]: the paper's Theorem 1 as reconstructed ([`theorem1`]), which
+//!   certifies the level set `Gamma_delta <= 1`.
+//!
+//! Only solver status `Solved` followed by an eigenvalue re-check of every LMI block makes an
+//! axis certified; anything else is a typed refusal kept in the [`Certificate`]. The bridge's
+//! acceptance point calls [`Certificate::decide`]; [`load_or_solve`] caches certificates keyed by
+//! a stable hash of everything they depend on.
 
+pub mod bounds;
+mod cache;
+mod decide;
+pub mod global;
+pub mod margins;
+pub mod monitor;
+pub mod paper;
 mod params;
+pub mod sdp;
+pub mod theorem1;
 
-pub use params::{CertificateParams, Formulation};
+pub use bounds::{axis_plants, AxisPlant};
+pub use cache::{cache_key, load_or_solve, CacheOutcome};
+pub use decide::{AcceptanceInput, AxisState, Decision, Refusal};
+pub use params::{CertificateParams, Formulation, PlantOverride};
+
+use crate::params::{DelayBounds, Params, ParamsError};
+use clarabel::solver::SolverStatus;
+use global::{GlobalData, GlobalSolution};
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+use theorem1::{Theorem1Data, Theorem1Solution};
+
+/// Names of the certified axes, in order.
+pub const AXIS_NAMES: [&str; 4] = ["x", "y", "z", "yaw"];
+
+/// Version of the certificate's JSON and of its cache key.
+pub const CERTIFICATE_VERSION: u32 = 1;
+
+/// Errors that prevent a certificate from being produced at all (a refusal is not an error).
+#[derive(Debug, thiserror::Error)]
+pub enum CertificateError {
+    /// The params are invalid or the vehicle model cannot be built.
+    #[error(transparent)]
+    Params(#[from] ParamsError),
+    /// The cache could not be read or written.
+    #[error("certificate cache {path}: {source}")]
+    CacheIo {
+        /// The file or directory.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A certificate could not be serialised.
+    #[error("certificate JSON: {0}")]
+    Json(#[from] serde_json::Error),
+}
+
+/// What one axis's certificate covers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Region {
+    /// Every position error (speeds within the velocity bound).
+    Global,
+    /// A bounded set of initial conditions (Gamma_delta <= 1).
+    Regional,
+}
+
+/// Why an axis is or is not certified.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum AxisStatus {
+    /// Solved and re-checked.
+    Certified,
+    /// The solver proved the LMIs infeasible (`Almost...` statuses: at reduced accuracy).
+    Infeasible {
+        /// Clarabel's status.
+        solver_status: String,
+    },
+    /// The solver stopped without a solution or an infeasibility proof.
+    SolverFailed {
+        /// Clarabel's status.
+        solver_status: String,
+    },
+    /// The solver said Solved but an LMI block fails the eigenvalue re-check.
+    RecheckFailed {
+        /// The block.
+        block: String,
+        /// Its smallest eigenvalue.
+        min_eigenvalue: f64,
+        /// What was required.
+        required: f64,
+    },
+    /// The axis has no proportional gain: nothing drives its error to zero.
+    NotControlled,
+}
+
+impl AxisStatus {
+    /// One line for humans.
+    pub fn describe(&self) -> String {
+        match self {
+            Self::Certified => "certified".into(),
+            Self::Infeasible { solver_status } => format!("LMIs infeasible ({solver_status})"),
+            Self::SolverFailed { solver_status } => format!("solver failed ({solver_status})"),
+            Self::RecheckFailed {
+                block,
+                min_eigenvalue,
+                required,
+            } => format!(
+                "re-check failed: {block} has eigenvalue {min_eigenvalue:.3e} < {required:.3e}"
+            ),
+            Self::NotControlled => "axis not controlled (kp = 0)".into(),
+        }
+    }
+
+    fn from_solver(status: SolverStatus) -> Self {
+        let s = format!("{status:?}");
+        match status {
+            SolverStatus::PrimalInfeasible
+            | SolverStatus::DualInfeasible
+            | SolverStatus::AlmostPrimalInfeasible
+            | SolverStatus::AlmostDualInfeasible => {
+                Self::Infeasible { solver_status: s }
+            }
+            _ => Self::SolverFailed { solver_status: s },
+        }
+    }
+}
+
+/// The certificate of one axis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AxisCertificate {
+    /// x, y, z or yaw.
+    pub axis: String,
+    /// The formulation.
+    pub formulation: Formulation,
+    /// Whether the axis is certified.
+    pub certified: bool,
+    /// Status, with the reason when not certified.
+    pub status: AxisStatus,
+    /// What is certified (None when not certified).
+    pub region: Option<Region>,
+    /// theorem1: largest |e0| certified from rest, sqrt(rho / c1).
+    pub delta_max: Option<f64>,
+    /// global: the speed bound the certificate covers (None: any speed, or not certified).
+    pub velocity_bound: Option<f64>,
+    /// The assumptions the axis's certificate needs.
+    pub assumptions: Vec<String>,
+    /// Solver wall time for this axis (ms), all solves included.
+    pub solve_ms: f64,
+    /// Number of SDP solves.
+    pub solves: usize,
+    /// The plant bounds used.
+    pub plant: AxisPlant,
+    /// global: the problem data and decision variables.
+    pub global: Option<(GlobalData, GlobalSolution)>,
+    /// theorem1: the problem data and decision variables (with the Gamma coefficients).
+    pub theorem1: Option<(Theorem1Data, Theorem1Solution)>,
+}
+
+/// The certificate of a params file: one per axis plus the overall verdict.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Certificate {
+    /// JSON version.
+    pub version: u32,
+    /// The formulation.
+    pub formulation: Formulation,
+    /// All four axes certified.
+    pub certified: bool,
+    /// The weakest region over the axes (None when not certified).
+    pub region: Option<Region>,
+    /// theorem1: the smallest delta_max over x, y, z (m).
+    pub delta_max: Option<f64>,
+    /// global: the smallest velocity bound over x, y, z (m/s).
+    pub velocity_bound: Option<f64>,
+    /// Every assumption the certificate needs.
+    pub assumptions: Vec<String>,
+    /// Total solver wall time (ms).
+    pub solve_ms: f64,
+    /// Cache key: stable hash of everything the certificate depends on.
+    pub key: String,
+    /// The delay bounds certified.
+    pub delay: DelayBounds,
+    /// Per-axis certificates.
+    pub axes: Vec<AxisCertificate>,
+}
+
+/// Certifies the four axes of `params` with `formulation`.
+pub fn certify(params: &Params, formulation: Formulation) -> Result<Certificate, CertificateError> {
+    let plants = axis_plants(params)?;
+    let key = cache_key(params, formulation)?;
+    Ok(certify_plants(
+        &plants,
+        &params.delay,
+        &params.certificate,
+        formulation,
+        key,
+    ))
+}
+
+/// Certifies given per-axis bounds (the margin search and tests call this directly).
+pub fn certify_plants(
+    plants: &[AxisPlant],
+    delay: &DelayBounds,
+    cp: &CertificateParams,
+    formulation: Formulation,
+    key: String,
+) -> Certificate {
+    let axes: Vec<AxisCertificate> = plants
+        .iter()
+        .map(|p| certify_axis(p, delay, cp, formulation))
+        .collect();
+    assemble(axes, *delay, formulation, key)
+}
+
+fn assemble(
+    axes: Vec<AxisCertificate>,
+    delay: DelayBounds,
+    formulation: Formulation,
+    key: String,
+) -> Certificate {
+    let certified = axes.iter().all(|a| a.certified);
+    let region = if certified {
+        Some(match formulation {
+            Formulation::Global => Region::Global,
+            Formulation::Theorem1 => Region::Regional,
+        })
+    } else {
+        None
+    };
+    let min_over = |f: &dyn Fn(&AxisCertificate) -> Option<f64>| -> Option<f64> {
+        if !certified {
+            return None;
+        }
+        axes[..3]
+            .iter()
+            .filter_map(f)
+            .fold(None, |acc: Option<f64>, x| Some(acc.map_or(x, |a| a.min(x))))
+    };
+    let delta_max = min_over(&|a| a.delta_max);
+    let velocity_bound = min_over(&|a| a.velocity_bound);
+    let mut assumptions = vec![delay_assumption(&delay, formulation)];
+    for a in &axes {
+        for s in &a.assumptions {
+            assumptions.push(format!("{}: {s}", a.axis));
+        }
+    }
+    Certificate {
+        version: CERTIFICATE_VERSION,
+        formulation,
+        certified,
+        region,
+        delta_max,
+        velocity_bound,
+        assumptions,
+        solve_ms: axes.iter().map(|a| a.solve_ms).sum(),
+        key,
+        delay,
+        axes,
+    }
+}
+
+fn delay_assumption(d: &DelayBounds, f: Formulation) -> String {
+    match f {
+        Formulation::Global => format!(
+            "0 <= d(t) <= d2 = {} s and {} <= d_dot <= {} (d1 not needed)",
+            d.d2, d.mu1, d.mu2
+        ),
+        Formulation::Theorem1 => format!(
+            "{} <= d(t) <= {} s and {} <= d_dot <= {}",
+            d.d1, d.d2, d.mu1, d.mu2
+        ),
+    }
+}
+
+fn plant_assumptions(p: &AxisPlant) -> Vec<String> {
+    vec![
+        format!(
+            "gains k = {}, alpha = {} and saturation T = {} as certified",
+            p.kp, p.kd, p.saturation
+        ),
+        format!("inertia in [{:.4}, {:.4}]", p.mass[0], p.mass[1]),
+        format!(
+            "damping D(t) = lambda + c|v| in [{:.4}, {:.4}]",
+            p.damping[0], p.damping[1]
+        ),
+    ]
+}
+
+/// Certifies one axis.
+pub fn certify_axis(
+    plant: &AxisPlant,
+    delay: &DelayBounds,
+    cp: &CertificateParams,
+    formulation: Formulation,
+) -> AxisCertificate {
+    let mut out = AxisCertificate {
+        axis: plant.axis.clone(),
+        formulation,
+        certified: false,
+        status: AxisStatus::NotControlled,
+        region: None,
+        delta_max: None,
+        velocity_bound: None,
+        assumptions: plant_assumptions(plant),
+        solve_ms: 0.0,
+        solves: 0,
+        plant: plant.clone(),
+        global: None,
+        theorem1: None,
+    };
+    if plant.kp <= 0.0 {
+        return out;
+    }
+    match formulation {
+        Formulation::Global => {
+            let data = GlobalData::new(plant, delay, &cp.virtual_slopes, cp.dissipation);
+            let (status, sol, ms) = solve_global(&data);
+            out.solve_ms = ms;
+            out.solves = 1;
+            out.status = status;
+            if let Some(sol) = sol {
+                out.certified = true;
+                out.region = Some(Region::Global);
+                out.velocity_bound = plant.speed_bound;
+                out.assumptions.push(match plant.speed_bound {
+                    Some(v) => format!("|v| <= {v:.4} when a target is accepted"),
+                    None => "any speed (damping does not depend on speed)".into(),
+                });
+                out.global = Some((data, sol));
+            }
+        }
+        Formulation::Theorem1 => {
+            let data = Theorem1Data::new(plant, delay, cp.dissipation);
+            let (status, sol, ms, n) = solve_theorem1(&data);
+            out.solve_ms = ms;
+            out.solves = n;
+            out.status = status;
+            if let Some(sol) = sol {
+                out.certified = true;
+                out.region = Some(Region::Regional);
+                out.delta_max = Some(sol.delta_max);
+                out.assumptions.push(format!(
+                    "Gamma_delta = ({:.4e} |e0|^2 + {:.4e} |v0|^2) / {:.4e} <= 1 over the initial \
+                     history",
+                    sol.c1, sol.c2, sol.rho
+                ));
+                out.theorem1 = Some((data, sol));
+            }
+        }
+    }
+    out
+}
+
+/// Solves and re-checks one axis's `global` problem.
+pub fn solve_global(data: &GlobalData) -> (AxisStatus, Option<GlobalSolution>, f64) {
+    let start = Instant::now();
+    let (problem, vars) = global::build(data);
+    let out = problem.solve();
+    let ms = start.elapsed().as_secs_f64() * 1e3;
+    if out.status != SolverStatus::Solved {
+        return (AxisStatus::from_solver(out.status), None, ms);
+    }
+    if let Err(f) = problem.recheck(&out.x) {
+        return (
+            AxisStatus::RecheckFailed {
+                block: f.block,
+                min_eigenvalue: f.min_eigenvalue,
+                required: f.required,
+            },
+            None,
+            ms,
+        );
+    }
+    (
+        AxisStatus::Certified,
+        Some(global::extract(data, &vars, &out.x)),
+        ms,
+    )
+}
+
+/// Probe value of sigma = 1/rho at which the containment constraint is all but free.
+const SIGMA_PROBE: f64 = 1e8;
+
+/// Solves one axis's `theorem1` problem: a feasibility probe, then a search over
+/// sigma = 1/rho for the largest delta_max. Returns (status, solution, ms, solves).
+pub fn solve_theorem1(data: &Theorem1Data) -> (AxisStatus, Option<Theorem1Solution>, f64, usize) {
+    let start = Instant::now();
+    let mut solves = 0;
+    let mut attempt = |sigma: f64| -> Result<Theorem1Solution, AxisStatus> {
+        solves += 1;
+        let (problem, vars) = theorem1::build(data, sigma);
+        let out = problem.solve();
+        if out.status != SolverStatus::Solved {
+            return Err(AxisStatus::from_solver(out.status));
+        }
+        problem
+            .recheck(&out.x)
+            .map_err(|f| AxisStatus::RecheckFailed {
+                block: f.block,
+                min_eigenvalue: f.min_eigenvalue,
+                required: f.required,
+            })?;
+        Ok(theorem1::extract(data, &vars, sigma, &out.x))
+    };
+    // Phi's feasibility does not depend on sigma except through H: probe with H all but free.
+    if let Err(status) = attempt(SIGMA_PROBE) {
+        let ms = start.elapsed().as_secs_f64() * 1e3;
+        return (status, None, ms, solves);
+    }
+    // Coarse grid in log sigma, then golden-section refinement around the best point.
+    let mut best: Option<(f64, Theorem1Solution)> = None;
+    let mut last_err = None;
+    let grid: Vec<f64> = (-5..=6).map(|i| 10f64.powi(i)).collect();
+    for &s in &grid {
+        match attempt(s) {
+            Ok(sol) => {
+                if best.as_ref().is_none_or(|(_, b)| sol.delta_max > b.delta_max) {
+                    best = Some((s, sol));
+                }
+            }
+            Err(e) => last_err = Some(e),
+        }
+    }
+    if let Some((s0, _)) = best.clone() {
+        let (mut lo, mut hi) = (s0.log10() - 1.0, s0.log10() + 1.0);
+        let g = (5f64.sqrt() - 1.0) / 2.0;
+        let mut eval = |ls: f64, best: &mut Option<(f64, Theorem1Solution)>| -> f64 {
+            match attempt(10f64.powf(ls)) {
+                Ok(sol) => {
+                    let f = sol.delta_max;
+                    if best.as_ref().is_none_or(|(_, b)| f > b.delta_max) {
+                        *best = Some((10f64.powf(ls), sol));
+                    }
+                    f
+                }
+                Err(_) => 0.0,
+            }
+        };
+        let (mut a, mut b) = (hi - g * (hi - lo), lo + g * (hi - lo));
+        let (mut fa, mut fb) = (eval(a, &mut best), eval(b, &mut best));
+        for _ in 0..8 {
+            if fa >= fb {
+                hi = b;
+                b = a;
+                fb = fa;
+                a = hi - g * (hi - lo);
+                fa = eval(a, &mut best);
+            } else {
+                lo = a;
+                a = b;
+                fa = fb;
+                b = lo + g * (hi - lo);
+                fb = eval(b, &mut best);
+            }
+        }
+    }
+    let ms = start.elapsed().as_secs_f64() * 1e3;
+    match best {
+        Some((_, sol)) => (AxisStatus::Certified, Some(sol), ms, solves),
+        None => (
+            last_err.unwrap_or(AxisStatus::SolverFailed {
+                solver_status: "no sigma gave a solution".into(),
+            }),
+            None,
+            ms,
+            solves,
+        ),
+    }
+}
+
+impl Certificate {
+    /// Re-assembles every certified axis's LMIs from the stored data and re-checks the stored
+    /// decision variables with eigenvalues (used when a certificate is read from a cache).
+    pub fn verify(&self) -> Result<(), String> {
+        for a in &self.axes {
+            if !a.certified {
+                continue;
+            }
+            if let Some((data, sol)) = &a.global {
+                let (p, _) = global::build(data);
+                p.recheck(&sol.raw)
+                    .map_err(|f| format!("{}: {} ({:.3e})", a.axis, f.block, f.min_eigenvalue))?;
+            } else if let Some((data, sol)) = &a.theorem1 {
+                let (p, _) = theorem1::build(data, 1.0 / sol.rho);
+                p.recheck(&sol.raw)
+                    .map_err(|f| format!("{}: {} ({:.3e})", a.axis, f.block, f.min_eigenvalue))?;
+            } else {
+                return Err(format!("{}: certified without decision variables", a.axis));
+            }
+        }
+        Ok(())
+    }
+
+    /// The first axis that is not certified, with its reason.
+    pub fn first_failure(&self) -> Option<(usize, &AxisCertificate)> {
+        self.axes.iter().enumerate().find(|(_, a)| !a.certified)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn load(name: &str) -> Params {
+        Params::load(format!("{}/params/{name}", env!("CARGO_MANIFEST_DIR"))).unwrap()
+    }
+
+    #[test]
+    fn explore_bluerov2() {
+        let env0 = |n: &str| if std::env::var(n).is_ok() { 2 } else { 0 };
+        let p = load("bluerov2.toml");
+        for f in [Formulation::Global, Formulation::Theorem1].into_iter().take(env0("ALL")) {
+            let c = certify(&p, f).unwrap();
+            for a in &c.axes {
+                eprintln!(
+                    "{f} {}: {} {:?} dmax={:?} vb={:?} {:.1} ms ({} solves) plant m={:?} D={:?}",
+                    a.axis,
+                    a.certified,
+                    a.status,
+                    a.delta_max,
+                    a.velocity_bound,
+                    a.solve_ms,
+                    a.solves,
+                    a.plant.mass,
+                    a.plant.damping
+                );
+            }
+        }
+        let plants = axis_plants(&p).unwrap();
+        let env = |n: &str, d: f64| std::env::var(n).ok().and_then(|s| s.parse().ok()).unwrap_or(d);
+        let mut y = plants[env("AX", 3.0) as usize].clone();
+        y.kp = env("K", y.kp);
+        y.kd = env("A", y.kd);
+        y.mass = [env("M1", y.mass[0]), env("M2", y.mass[1])];
+        let vb = env("V", y.speed_bound.unwrap());
+        let y = y.with_speed(Some(vb));
+        let mut dl = p.delay;
+        dl.d2 = env("D2", dl.d2);
+        let mut cp = p.certificate.clone();
+        if std::env::var("BETAS").is_ok() { cp.virtual_slopes = vec![0.0, env("BETAS", 1.0)]; }
+        let c = certify_axis(&y, &dl, &cp, Formulation::Global);
+        eprintln!("yaw {y:?}: {:?} {:.1}ms", c.status, c.solve_ms);
+    }
+}

@@ -3,8 +3,10 @@
 //! Nothing here knows about sockets or MAVLink: a [`StateSample`] goes in, a [`ThrustCommand`]
 //! comes out, and time is a typed [`Stamp`].
 
+mod delay;
 mod pd;
 
+pub use delay::{DelayMonitor, Violation};
 pub use pd::{PdLaw, Target, ThrustCommand};
 
 use nalgebra::Vector6;

@@ -10,7 +10,7 @@ mod link;
 mod sections;
 mod vehicle;
 
-pub use control::{ControlParams, DelayBounds};
+pub use control::{ControlParams, DelayBounds, AXIS_NAMES};
 pub use sections::{FailsafeAction, FailsafeParams, SitlParams, StreamParams};
 pub use vehicle::{ThrusterParams, VehicleParams};
 
@@ -18,7 +18,11 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 pub use crate::certificate::CertificateParams;
-pub use link::LinkModelParams;
+pub use link::{
+    parse_delay_spec, parse_directed, parse_directed_delay, parse_directed_probability,
+    parse_probability, DelaySpec, Directed, LinkDirectionName, LinkDirectionParams,
+    LinkModelParams, LinkOverride, DELAY_SPEC_GRAMMAR, SOUND_SPEED,
+};
 
 /// Everything a parameter file holds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -1,0 +1,327 @@
+//! The simulated vehicle as an event-driven machine on a simulated clock (pure: no sockets, no
+//! wall clock). It samples the plant, pushes state datagrams through the state direction of the
+//! link model, applies commands when the command direction delivers them, echoes the stamp of
+//! the command in force, and zeroes the thrust when commands stop. `main.rs` paces it in real
+//! time or runs it in lockstep with the bridge.
+
+use crate::linkmodel::LinkDirection;
+use crate::plant::Plant;
+use mavlink::dialects::common::{
+    MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA,
+};
+use nalgebra::{DVector, Vector3};
+use rovbridge::contract::{self, Echo, WireCommand};
+use rovbridge::control::Stamp;
+use rovbridge::link::Encoder;
+use rovbridge::params::{LinkDirectionName, Params};
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+/// Nanoseconds of simulated time.
+pub type Nanos = u64;
+
+/// A datagram the vehicle puts on the wire now.
+#[derive(Debug, Clone)]
+pub struct Datagram {
+    /// The frames, back to back.
+    pub bytes: Vec<u8>,
+    /// The stamp of the state sample it carries, if any (lockstep waits for its command).
+    pub sample: Option<Stamp>,
+}
+
+/// Something that happened at the vehicle, for logs and tests.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(tag = "event", rename_all = "snake_case")]
+pub enum LogEvent {
+    /// A command took effect.
+    Apply {
+        /// Stamp of the sample it was computed from (µs).
+        origin_us: u64,
+        /// When it took effect (µs).
+        applied_us: u64,
+        /// The round trip the link model injected for it (ms): state delay of its sample plus
+        /// command delay.
+        injected_ms: f64,
+        /// Whether it allowed thrust.
+        armed: bool,
+    },
+    /// A command older than the one in force arrived and was ignored.
+    Stale {
+        /// Its stamp (µs).
+        origin_us: u64,
+        /// The stamp in force (µs).
+        in_force_us: u64,
+    },
+    /// No command for the timeout: thrust zeroed.
+    Timeout {
+        /// When (µs).
+        at_us: u64,
+    },
+}
+
+#[derive(Debug, Clone)]
+enum Event {
+    Deliver(Datagram),
+    Apply { cmd: WireCommand, injected_ms: f64 },
+}
+
+/// The vehicle side of the loop.
+pub struct VehicleSim {
+    plant: Plant,
+    state_link: LinkDirection,
+    command_link: LinkDirection,
+    encoder: Encoder,
+    topside: Vector3<f64>,
+    now: Nanos,
+    sample_period: Nanos,
+    physics_dt: Nanos,
+    next_sample: Nanos,
+    next_heartbeat: Nanos,
+    command_timeout: Nanos,
+    in_force: Option<(WireCommand, Stamp)>,
+    timed_out: bool,
+    /// State delay each recent sample saw when first delivered (stamp µs, ms), for the log.
+    state_delays: std::collections::VecDeque<(u64, f64)>,
+    events: BinaryHeap<Reverse<(Nanos, u64, usize)>>,
+    slots: Vec<Option<Event>>,
+    seq: u64,
+    log: Vec<LogEvent>,
+}
+
+fn secs(n: Nanos) -> f64 {
+    n as f64 * 1e-9
+}
+
+fn nanos(s: f64) -> Nanos {
+    (s.max(0.0) * 1e9).round() as Nanos
+}
+
+impl VehicleSim {
+    /// A vehicle at its initial state from `params`, with the link model of `params.link`.
+    pub fn new(params: &Params) -> anyhow::Result<Self> {
+        let plant = Plant::new(params)?;
+        let seed = params.link.seed;
+        let state_link = LinkDirection::new(&params.link.direction(LinkDirectionName::State), seed);
+        let command_link = LinkDirection::new(
+            &params.link.direction(LinkDirectionName::Command),
+            seed.wrapping_add(0x9E37_79B9_7F4A_7C15),
+        );
+        Ok(Self {
+            plant,
+            state_link,
+            command_link,
+            encoder: Encoder::new(1, 1),
+            topside: Vector3::from(params.sitl.topside),
+            now: 0,
+            sample_period: nanos(1.0 / params.sitl.sample_hz),
+            physics_dt: nanos(1.0 / params.sitl.physics_hz),
+            next_sample: 0,
+            next_heartbeat: 0,
+            command_timeout: nanos(params.sitl.command_timeout),
+            in_force: None,
+            timed_out: false,
+            state_delays: Default::default(),
+            events: BinaryHeap::new(),
+            slots: Vec::new(),
+            seq: 0,
+            log: Vec::new(),
+        })
+    }
+
+    /// Simulated time now.
+    pub fn now(&self) -> Nanos {
+        self.now
+    }
+
+    /// The plant (for tests and logs).
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    /// Takes the log events since the last call.
+    pub fn drain_log(&mut self) -> Vec<LogEvent> {
+        std::mem::take(&mut self.log)
+    }
+
+    /// When the next thing happens (a sample, a heartbeat, a delivery, a command taking effect).
+    pub fn next_event(&self) -> Nanos {
+        let mut t = self.next_sample.min(self.next_heartbeat);
+        if let Some(Reverse((at, _, _))) = self.events.peek() {
+            t = t.min(*at);
+        }
+        t.max(self.now)
+    }
+
+    fn push(&mut self, at: Nanos, e: Event) {
+        self.slots.push(Some(e));
+        self.events.push(Reverse((at, self.seq, self.slots.len() - 1)));
+        self.seq += 1;
+    }
+
+    /// Runs the physics up to `t` (partial RK4 steps land exactly on event times) and returns
+    /// the datagrams delivered on the way, in order.
+    pub fn advance_to(&mut self, t: Nanos) -> Vec<Datagram> {
+        let mut out = Vec::new();
+        loop {
+            let next = self.next_event().min(t);
+            while self.now < next {
+                let dt = self.physics_dt.min(next - self.now);
+                self.plant.step(secs(dt));
+                self.now += dt;
+                self.check_timeout();
+            }
+            if self.now >= t && self.next_event() > t {
+                break;
+            }
+            self.fire_due(&mut out);
+            if self.next_event() > t {
+                break;
+            }
+        }
+        if self.slots.len() > 4096 && self.events.is_empty() {
+            self.slots.clear();
+        }
+        out
+    }
+
+    fn fire_due(&mut self, out: &mut Vec<Datagram>) {
+        while let Some(Reverse((at, _, slot))) = self.events.peek().copied() {
+            if at > self.now {
+                break;
+            }
+            self.events.pop();
+            match self.slots[slot].take() {
+                Some(Event::Deliver(d)) => {
+                    if let Some(stamp) = d.sample {
+                        let ms = (self.now / 1000).saturating_sub(stamp.0) as f64 * 1e-3;
+                        self.state_delays.push_back((stamp.0, ms));
+                        if self.state_delays.len() > 512 {
+                            self.state_delays.pop_front();
+                        }
+                    }
+                    out.push(d)
+                }
+                Some(Event::Apply { cmd, injected_ms }) => self.apply(cmd, injected_ms),
+                None => {}
+            }
+        }
+        if self.now >= self.next_heartbeat {
+            self.next_heartbeat += 1_000_000_000;
+            let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+                custom_mode: 0,
+                mavtype: MavType::MAV_TYPE_SUBMARINE,
+                autopilot: MavAutopilot::MAV_AUTOPILOT_GENERIC,
+                base_mode: MavModeFlag::empty(),
+                system_status: MavState::MAV_STATE_ACTIVE,
+                mavlink_version: 3,
+            });
+            let bytes = self.encoder.encode(&hb);
+            self.send_state_direction(Datagram {
+                bytes,
+                sample: None,
+            });
+        }
+        if self.now >= self.next_sample {
+            self.next_sample += self.sample_period;
+            self.emit_sample();
+        }
+    }
+
+    fn position(&self) -> Vector3<f64> {
+        let s = self.plant.sample();
+        Vector3::new(s.eta[0], s.eta[1], s.eta[2])
+    }
+
+    fn send_state_direction(&mut self, d: Datagram) {
+        let pos = self.position() - self.topside;
+        for at in self.state_link.schedule(secs(self.now), &pos) {
+            self.push(nanos(at).max(self.now), Event::Deliver(d.clone()));
+        }
+    }
+
+    fn emit_sample(&mut self) {
+        let mut sample = self.plant.sample();
+        sample.stamp = Stamp(self.now / 1000);
+        let mut bytes = Vec::new();
+        if let Some((cmd, applied)) = &self.in_force {
+            let echo = Echo {
+                origin: cmd.origin,
+                applied: *applied,
+            };
+            bytes.extend(self.encoder.encode(&contract::echo_message(&echo, 1, 191)));
+        }
+        bytes.extend(self.encoder.encode(&contract::state_message(&sample)));
+        self.send_state_direction(Datagram {
+            bytes,
+            sample: Some(sample.stamp),
+        });
+    }
+
+    /// A command arrived from the wire at the current simulated time: the command direction of
+    /// the link model decides when (and whether, and how often) it reaches the vehicle.
+    pub fn on_command(&mut self, cmd: WireCommand) {
+        let pos = self.position() - self.topside;
+        // The state delay its sample saw on first delivery (the bridge answers that one).
+        let state_ms = self
+            .state_delays
+            .iter()
+            .find(|(o, _)| *o == cmd.origin.0)
+            .map(|(_, d)| *d);
+        let sent = secs(self.now);
+        for at in self.command_link.schedule(sent, &pos) {
+            let at = nanos(at).max(self.now);
+            // The injected round trip: the sample's state delay plus this command's one-way
+            // delay as delivered (spikes and reordering included).
+            let injected_ms = state_ms.unwrap_or(f64::NAN) + (secs(at) - sent) * 1e3;
+            self.push(
+                at,
+                Event::Apply {
+                    cmd: cmd.clone(),
+                    injected_ms,
+                },
+            );
+        }
+    }
+
+    fn apply(&mut self, cmd: WireCommand, injected_ms: f64) {
+        if let Some((current, _)) = &self.in_force {
+            if cmd.origin <= current.origin {
+                self.log.push(LogEvent::Stale {
+                    origin_us: cmd.origin.0,
+                    in_force_us: current.origin.0,
+                });
+                return;
+            }
+        }
+        let applied = Stamp(self.now / 1000);
+        let thrusts = if cmd.armed {
+            cmd.thrusts.clone()
+        } else {
+            DVector::zeros(cmd.thrusts.len())
+        };
+        self.plant.set_thrusts(&thrusts);
+        self.log.push(LogEvent::Apply {
+            origin_us: cmd.origin.0,
+            applied_us: applied.0,
+            injected_ms,
+            armed: cmd.armed,
+        });
+        self.in_force = Some((cmd, applied));
+        self.timed_out = false;
+    }
+
+    fn check_timeout(&mut self) {
+        if self.timed_out {
+            return;
+        }
+        let last = self.in_force.as_ref().map(|(_, a)| a.0 * 1000).unwrap_or(0);
+        if self.now.saturating_sub(last) > self.command_timeout {
+            self.timed_out = true;
+            let n = self.plant.thrusts().len();
+            self.plant.set_thrusts(&DVector::zeros(n));
+            self.log.push(LogEvent::Timeout {
+                at_us: self.now / 1000,
+            });
+        }
+    }
+}

@@ -1,0 +1,226 @@
+//! The acceptance decision: does the current state and link meet the certificate?
+//!
+//! Called at the bridge's single target-acceptance point for every position target. It does no
+//! allocation and no solving: a handful of comparisons per axis (benchmarked in
+//! `benches/certificate.rs`).
+
+use super::{Certificate, Formulation, AXIS_NAMES};
+use serde::{Deserialize, Serialize};
+
+/// The state of one axis when a target arrives.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct AxisState {
+    /// e0 = eta - X_d on this axis (m; rad for yaw, wrapped).
+    pub error: f64,
+    /// e_dot0 = eta_dot on this axis (m/s; rad/s).
+    pub velocity: f64,
+}
+
+/// Everything the decision needs.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct AcceptanceInput {
+    /// x, y, z, yaw.
+    pub axes: [AxisState; 4],
+    /// The current measured round-trip delay d (s).
+    pub delay: f64,
+    /// Its rate d_dot (s/s), from the monitor's window.
+    pub delay_rate: f64,
+}
+
+/// Why a target is refused: the assumption that fails.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Refusal {
+    /// No certificate for this axis (solve failed, infeasible, not controlled).
+    NotCertified {
+        /// Axis index (x, y, z, yaw).
+        axis: usize,
+    },
+    /// An input is NaN or infinite.
+    NonFinite,
+    /// d(t) outside the certified [d1, d2] (d1 = 0 for `global`).
+    Delay {
+        /// Measured.
+        delay: f64,
+        /// Lower bound certified.
+        d1: f64,
+        /// Upper bound certified.
+        d2: f64,
+    },
+    /// d_dot outside [mu1, mu2].
+    DelayRate {
+        /// Measured.
+        rate: f64,
+        /// Lower bound.
+        mu1: f64,
+        /// Upper bound.
+        mu2: f64,
+    },
+    /// `global`: |v| above the certified speed bound.
+    Speed {
+        /// Axis index.
+        axis: usize,
+        /// |v|.
+        speed: f64,
+        /// Bound.
+        bound: f64,
+    },
+    /// `theorem1`: Gamma_delta > 1 (the state is outside the estimated DOA).
+    Gamma {
+        /// Axis index.
+        axis: usize,
+        /// Gamma_delta.
+        gamma: f64,
+    },
+}
+
+impl std::fmt::Display for Refusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            Self::NotCertified { axis } => write!(f, "no certificate for {}", AXIS_NAMES[axis]),
+            Self::NonFinite => write!(f, "state or delay not finite"),
+            Self::Delay { delay, d1, d2 } => {
+                write!(f, "delay {delay:.4} s outside [{d1}, {d2}] s")
+            }
+            Self::DelayRate { rate, mu1, mu2 } => {
+                write!(f, "delay rate {rate:.4} outside [{mu1}, {mu2}]")
+            }
+            Self::Speed { axis, speed, bound } => write!(
+                f,
+                "{} speed {speed:.3} above certified {bound:.3}",
+                AXIS_NAMES[axis]
+            ),
+            Self::Gamma { axis, gamma } => write!(
+                f,
+                "Gamma_delta {gamma:.3} > 1 on {} (outside the DOA estimate)",
+                AXIS_NAMES[axis]
+            ),
+        }
+    }
+}
+
+/// The verdict on a target.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "decision", rename_all = "snake_case")]
+pub enum Decision {
+    /// Certified: the figure is Gamma_delta (`theorem1`) or the largest fraction of a certified
+    /// bound in use, max(|v|/bound, d/d2) (`global`); at most 1.
+    Accept {
+        /// The figure.
+        figure: f64,
+    },
+    /// Not certified, with the failed assumption and the figure.
+    Refuse {
+        /// Why.
+        reason: Refusal,
+        /// The figure (as for Accept; above 1 or NaN when the failure is not a bound).
+        figure: f64,
+    },
+}
+
+impl Decision {
+    /// Whether the target is accepted.
+    pub fn accepted(&self) -> bool {
+        matches!(self, Self::Accept { .. })
+    }
+
+    /// The figure reported with the decision.
+    pub fn figure(&self) -> f64 {
+        match *self {
+            Self::Accept { figure } | Self::Refuse { figure, .. } => figure,
+        }
+    }
+}
+
+impl Certificate {
+    /// Decides a target from the current state and link (no allocation, no solving).
+    pub fn decide(&self, input: &AcceptanceInput) -> Decision {
+        let finite = input.delay.is_finite()
+            && input.delay_rate.is_finite()
+            && input
+                .axes
+                .iter()
+                .all(|a| a.error.is_finite() && a.velocity.is_finite());
+        if !finite {
+            return Decision::Refuse {
+                reason: Refusal::NonFinite,
+                figure: f64::NAN,
+            };
+        }
+        let d = &self.delay;
+        let d1 = match self.formulation {
+            Formulation::Global => 0.0,
+            Formulation::Theorem1 => d.d1,
+        };
+        let mut figure = input.delay / d.d2;
+        if input.delay < d1 || input.delay > d.d2 {
+            return Decision::Refuse {
+                reason: Refusal::Delay {
+                    delay: input.delay,
+                    d1,
+                    d2: d.d2,
+                },
+                figure,
+            };
+        }
+        if input.delay_rate < d.mu1 || input.delay_rate > d.mu2 {
+            return Decision::Refuse {
+                reason: Refusal::DelayRate {
+                    rate: input.delay_rate,
+                    mu1: d.mu1,
+                    mu2: d.mu2,
+                },
+                figure,
+            };
+        }
+        if self.formulation == Formulation::Theorem1 {
+            figure = 0.0;
+        }
+        for (i, (ax, st)) in self.axes.iter().zip(input.axes.iter()).enumerate() {
+            if !ax.certified {
+                return Decision::Refuse {
+                    reason: Refusal::NotCertified { axis: i },
+                    figure: f64::NAN,
+                };
+            }
+            match self.formulation {
+                Formulation::Global => {
+                    if let Some(bound) = ax.velocity_bound {
+                        let speed = st.velocity.abs();
+                        let f = speed / bound;
+                        if f > 1.0 {
+                            return Decision::Refuse {
+                                reason: Refusal::Speed {
+                                    axis: i,
+                                    speed,
+                                    bound,
+                                },
+                                figure: f,
+                            };
+                        }
+                        figure = figure.max(f);
+                    }
+                }
+                Formulation::Theorem1 => {
+                    let Some((_, sol)) = &ax.theorem1 else {
+                        return Decision::Refuse {
+                            reason: Refusal::NotCertified { axis: i },
+                            figure: f64::NAN,
+                        };
+                    };
+                    let gamma = (sol.c1 * st.error * st.error
+                        + sol.c2 * st.velocity * st.velocity)
+                        / sol.rho;
+                    if gamma > 1.0 {
+                        return Decision::Refuse {
+                            reason: Refusal::Gamma { axis: i, gamma },
+                            figure: gamma,
+                        };
+                    }
+                    figure = figure.max(gamma);
+                }
+            }
+        }
+        Decision::Accept { figure }
+    }
+}

@@ -1,0 +1,3 @@
+//! Subcommands of the `rovbridge` binary that are more than a line of `main.rs`.
+
+pub mod certify;

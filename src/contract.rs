@@ -1,0 +1,279 @@
+//! The vehicle-side contract: which MAVLink messages carry state, commands and the stamp echo
+//! on the plant link (see `docs/vehicle-contract.md`). Both the bridge and rov-sitl use these
+//! functions, so the two ends cannot drift apart.
+//!
+//! - State, vehicle -> bridge: `ODOMETRY` (time_usec = sample time on the vehicle clock,
+//!   frame LOCAL_NED, child frame BODY_FRD, quaternion body -> NED, body velocities).
+//! - Echo, vehicle -> bridge, in the same datagram just before each `ODOMETRY`: `TIMESYNC` with
+//!   `ts1` = the stamp (ns) of the command in force and `tc1` = when it took effect (ns), both on
+//!   the vehicle clock, so `d = tc1 - ts1` needs no clock synchronisation.
+//! - Command, bridge -> vehicle: `HIL_ACTUATOR_CONTROLS` with time_usec = the stamp of the state
+//!   sample it was computed from, `controls[i]` = thrust of thruster i normalised by its limit
+//!   in that direction (-1..1), `mode` with SAFETY_ARMED when thrust is allowed.
+
+use crate::control::{StateSample, Stamp};
+use crate::model::VehicleModel;
+use mavlink::dialects::common::{
+    HilActuatorControlsFlags, MavFrame, MavMessage, MavModeFlag, HIL_ACTUATOR_CONTROLS_DATA,
+    ODOMETRY_DATA, TIMESYNC_DATA,
+};
+use nalgebra::{DVector, UnitQuaternion, Vector6};
+
+/// The stamp echo: the command in force and when it took effect (vehicle clock).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Echo {
+    /// Stamp of the state sample the command in force was computed from.
+    pub origin: Stamp,
+    /// When that command took effect at the vehicle.
+    pub applied: Stamp,
+}
+
+impl Echo {
+    /// The round-trip delay d of the command in force (s).
+    pub fn delay(&self) -> f64 {
+        self.applied.secs_since(self.origin)
+    }
+}
+
+/// A thruster command as it travels to the vehicle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WireCommand {
+    /// Stamp of the state sample it was computed from.
+    pub origin: Stamp,
+    /// Thrust per thruster (N).
+    pub thrusts: DVector<f64>,
+    /// Whether the vehicle may apply thrust.
+    pub armed: bool,
+}
+
+/// Encodes a state sample as ODOMETRY.
+pub fn state_message(sample: &StateSample) -> MavMessage {
+    let e = &sample.eta;
+    let q = UnitQuaternion::from_euler_angles(e[3], e[4], e[5]);
+    let n = &sample.nu;
+    MavMessage::ODOMETRY(ODOMETRY_DATA {
+        time_usec: sample.stamp.0,
+        frame_id: MavFrame::MAV_FRAME_LOCAL_NED,
+        child_frame_id: MavFrame::MAV_FRAME_BODY_FRD,
+        x: e[0] as f32,
+        y: e[1] as f32,
+        z: e[2] as f32,
+        q: [q.w as f32, q.i as f32, q.j as f32, q.k as f32],
+        vx: n[0] as f32,
+        vy: n[1] as f32,
+        vz: n[2] as f32,
+        rollspeed: n[3] as f32,
+        pitchspeed: n[4] as f32,
+        yawspeed: n[5] as f32,
+        pose_covariance: [f32::NAN; 21],
+        velocity_covariance: [f32::NAN; 21],
+        ..Default::default()
+    })
+}
+
+/// Why a plant message was not taken as a state sample.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ContractError {
+    /// ODOMETRY in frames other than LOCAL_NED / BODY_FRD.
+    #[error("ODOMETRY frames {0:?}/{1:?} unsupported (need LOCAL_NED / BODY_FRD)")]
+    Frames(MavFrame, MavFrame),
+    /// A NaN or infinite field.
+    #[error("non-finite field in ODOMETRY")]
+    NotFinite,
+    /// A quaternion far from unit norm.
+    #[error("ODOMETRY quaternion has norm {0}")]
+    Quaternion(f32),
+}
+
+/// Decodes an ODOMETRY message into a state sample.
+pub fn parse_state(m: &ODOMETRY_DATA) -> Result<StateSample, ContractError> {
+    if m.frame_id != MavFrame::MAV_FRAME_LOCAL_NED || m.child_frame_id != MavFrame::MAV_FRAME_BODY_FRD
+    {
+        return Err(ContractError::Frames(m.frame_id, m.child_frame_id));
+    }
+    let norm = m.q.iter().map(|x| x * x).sum::<f32>().sqrt();
+    if !norm.is_finite() {
+        return Err(ContractError::NotFinite);
+    }
+    if (norm - 1.0).abs() > 0.01 {
+        return Err(ContractError::Quaternion(norm));
+    }
+    let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        f64::from(m.q[0]),
+        f64::from(m.q[1]),
+        f64::from(m.q[2]),
+        f64::from(m.q[3]),
+    ));
+    let (roll, pitch, yaw) = q.euler_angles();
+    let sample = StateSample {
+        stamp: Stamp(m.time_usec),
+        eta: Vector6::new(f64::from(m.x), f64::from(m.y), f64::from(m.z), roll, pitch, yaw),
+        nu: Vector6::new(
+            f64::from(m.vx),
+            f64::from(m.vy),
+            f64::from(m.vz),
+            f64::from(m.rollspeed),
+            f64::from(m.pitchspeed),
+            f64::from(m.yawspeed),
+        ),
+    };
+    if sample.is_finite() {
+        Ok(sample)
+    } else {
+        Err(ContractError::NotFinite)
+    }
+}
+
+/// Encodes the echo as a TIMESYNC reply (nanoseconds, vehicle clock).
+pub fn echo_message(echo: &Echo, target_system: u8, target_component: u8) -> MavMessage {
+    MavMessage::TIMESYNC(TIMESYNC_DATA {
+        tc1: (echo.applied.0 as i64).saturating_mul(1000),
+        ts1: (echo.origin.0 as i64).saturating_mul(1000),
+        target_system,
+        target_component,
+    })
+}
+
+/// Decodes a TIMESYNC from the vehicle as an echo; `None` for a request (tc1 = 0) or nonsense.
+pub fn parse_echo(m: &TIMESYNC_DATA) -> Option<Echo> {
+    if m.tc1 <= 0 || m.ts1 <= 0 || m.tc1 < m.ts1 {
+        return None;
+    }
+    Some(Echo {
+        origin: Stamp((m.ts1 / 1000) as u64),
+        applied: Stamp((m.tc1 / 1000) as u64),
+    })
+}
+
+/// Encodes a thruster command as HIL_ACTUATOR_CONTROLS, normalising each thrust by its limit.
+pub fn command_message(cmd: &WireCommand, model: &VehicleModel) -> MavMessage {
+    let mut controls = [0.0f32; 16];
+    for (i, &f) in cmd.thrusts.iter().enumerate().take(16) {
+        let limit = if f >= 0.0 {
+            model.max_forward[i]
+        } else {
+            model.max_reverse[i]
+        };
+        let u = if limit > 0.0 { f / limit } else { 0.0 };
+        controls[i] = if cmd.armed { u.clamp(-1.0, 1.0) as f32 } else { 0.0 };
+    }
+    let mode = if cmd.armed {
+        MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED | MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    } else {
+        MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    };
+    MavMessage::HIL_ACTUATOR_CONTROLS(HIL_ACTUATOR_CONTROLS_DATA {
+        time_usec: cmd.origin.0,
+        flags: HilActuatorControlsFlags::empty(),
+        controls,
+        mode,
+    })
+}
+
+/// Decodes HIL_ACTUATOR_CONTROLS into thrusts (N) with the vehicle's own limits; unarmed or
+/// non-finite commands decode to zero thrust.
+pub fn parse_command(m: &HIL_ACTUATOR_CONTROLS_DATA, model: &VehicleModel) -> WireCommand {
+    let armed = m.mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+    let n = model.thruster_count();
+    let thrusts = DVector::from_fn(n, |i, _| {
+        let u = m.controls.get(i).copied().unwrap_or(0.0);
+        if !armed || !u.is_finite() {
+            return 0.0;
+        }
+        let u = f64::from(u.clamp(-1.0, 1.0));
+        if u >= 0.0 {
+            u * model.max_forward[i]
+        } else {
+            u * model.max_reverse[i]
+        }
+    });
+    WireCommand {
+        origin: Stamp(m.time_usec),
+        thrusts,
+        armed,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Params;
+
+    fn model() -> VehicleModel {
+        let p = Params::load(concat!(env!("CARGO_MANIFEST_DIR"), "/params/bluerov2.toml")).unwrap();
+        VehicleModel::new(&p).unwrap()
+    }
+
+    #[test]
+    fn state_round_trips_through_odometry() {
+        let s = StateSample {
+            stamp: Stamp(123_456),
+            eta: Vector6::new(1.0, -2.0, 3.0, 0.05, -0.03, 2.5),
+            nu: Vector6::new(0.1, 0.2, -0.3, 0.01, 0.02, -0.4),
+        };
+        let MavMessage::ODOMETRY(m) = state_message(&s) else {
+            unreachable!()
+        };
+        let back = parse_state(&m).unwrap();
+        assert_eq!(back.stamp, s.stamp);
+        assert!((back.eta - s.eta).norm() < 1e-5, "{}", back.eta - s.eta);
+        assert!((back.nu - s.nu).norm() < 1e-6);
+    }
+
+    #[test]
+    fn nan_state_and_wrong_frames_are_refused() {
+        let s = StateSample {
+            stamp: Stamp(1),
+            eta: Vector6::zeros(),
+            nu: Vector6::zeros(),
+        };
+        let MavMessage::ODOMETRY(mut m) = state_message(&s) else {
+            unreachable!()
+        };
+        m.x = f32::NAN;
+        assert_eq!(parse_state(&m), Err(ContractError::NotFinite));
+        m.x = 0.0;
+        m.frame_id = MavFrame::MAV_FRAME_BODY_FRD;
+        assert!(matches!(parse_state(&m), Err(ContractError::Frames(..))));
+    }
+
+    #[test]
+    fn echo_gives_the_round_trip() {
+        let e = Echo {
+            origin: Stamp(1_000_000),
+            applied: Stamp(1_055_000),
+        };
+        let MavMessage::TIMESYNC(t) = echo_message(&e, 1, 191) else {
+            unreachable!()
+        };
+        let back = parse_echo(&t).unwrap();
+        assert_eq!(back, e);
+        assert!((back.delay() - 0.055).abs() < 1e-12);
+        assert!(parse_echo(&TIMESYNC_DATA { tc1: 0, ts1: 5, ..Default::default() }).is_none());
+    }
+
+    #[test]
+    fn command_round_trips_and_disarmed_is_zero() {
+        let m = model();
+        let thrusts = DVector::from_vec(vec![10.0, -20.0, 51.4, -39.9, 0.0, 5.0]);
+        let cmd = WireCommand {
+            origin: Stamp(42),
+            thrusts: thrusts.clone(),
+            armed: true,
+        };
+        let MavMessage::HIL_ACTUATOR_CONTROLS(h) = command_message(&cmd, &m) else {
+            unreachable!()
+        };
+        let back = parse_command(&h, &m);
+        assert_eq!(back.origin, Stamp(42));
+        assert!((back.thrusts - thrusts).norm() < 1e-4);
+        let off = WireCommand {
+            armed: false,
+            ..cmd
+        };
+        let MavMessage::HIL_ACTUATOR_CONTROLS(h) = command_message(&off, &m) else {
+            unreachable!()
+        };
+        assert_eq!(parse_command(&h, &m).thrusts.norm(), 0.0);
+    }
+}

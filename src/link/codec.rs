@@ -1,0 +1,166 @@
+//! Framing with rust-mavlink: encode messages into MAVLink 2 frames (signed when a key is set),
+//! and decode every valid frame out of a byte buffer, counting what was not a frame.
+
+use super::Inbound;
+use mavlink::dialects::common::MavMessage;
+use mavlink::{MAVLinkMessageRaw, MAVLinkV2MessageRaw, MavHeader, MavlinkReader, Message as _};
+use mavlink::error::MessageReadError;
+use mavlink::SigningData;
+use std::sync::Arc;
+
+/// Builds outgoing MAVLink 2 frames for one sender (system and component id) on one link.
+pub struct Encoder {
+    system_id: u8,
+    component_id: u8,
+    sequence: u8,
+    signing: Option<Arc<SigningData>>,
+}
+
+impl Encoder {
+    /// An encoder that sends as `system_id`/`component_id`, unsigned.
+    pub fn new(system_id: u8, component_id: u8) -> Self {
+        Self {
+            system_id,
+            component_id,
+            sequence: 0,
+            signing: None,
+        }
+    }
+
+    /// Signs every frame from now on with `signing` (or stops signing with `None`).
+    pub fn set_signing(&mut self, signing: Option<Arc<SigningData>>) {
+        self.signing = signing;
+    }
+
+    /// Whether frames are signed.
+    pub fn is_signing(&self) -> bool {
+        self.signing.is_some()
+    }
+
+    /// Encodes one message as a MAVLink 2 frame.
+    pub fn encode(&mut self, message: &MavMessage) -> Vec<u8> {
+        let header = MavHeader {
+            system_id: u32::from(self.system_id),
+            component_id: self.component_id,
+            sequence: self.sequence,
+        };
+        self.sequence = self.sequence.wrapping_add(1);
+        let mut raw = MAVLinkV2MessageRaw::new();
+        match &self.signing {
+            Some(signing) => {
+                raw.serialize_message_for_signing(header, message);
+                signing.sign_message(&mut raw);
+            }
+            None => raw.serialize_message(header, message),
+        }
+        raw.raw_bytes().to_vec()
+    }
+}
+
+/// A frame decoded from a buffer, with the facts the endpoint needs about it.
+#[derive(Debug, Clone)]
+pub struct Decoded {
+    /// Header, message and the frame's bytes.
+    pub inbound: Inbound,
+    /// Whether the frame carried a MAVLink 2 signature (not yet verified).
+    pub signed: bool,
+}
+
+/// Decodes the frames in a buffer (one UDP datagram, or a chunk of a serial stream).
+#[derive(Debug, Default)]
+pub struct FrameDecoder {
+    /// Bytes that were not part of a valid frame.
+    pub bytes_dropped: u64,
+    /// Frames with a valid CRC whose payload did not parse.
+    pub parse_errors: u64,
+}
+
+impl FrameDecoder {
+    /// Every valid frame in `bytes`, in order. Garbage, bad CRCs and unknown message ids are
+    /// skipped by rust-mavlink's frame decoder and counted here.
+    pub fn decode_all(&mut self, bytes: &[u8]) -> Vec<Decoded> {
+        let mut reader = MavlinkReader::new(bytes);
+        let mut out = Vec::new();
+        let mut consumed = 0usize;
+        loop {
+            match reader.read_any_raw_message::<MavMessage>() {
+                Ok(raw) => {
+                    let frame = raw_frame(&raw).to_vec();
+                    consumed += frame.len();
+                    match decode_raw(&raw, frame) {
+                        Some(d) => out.push(d),
+                        None => self.parse_errors += 1,
+                    }
+                }
+                Err(MessageReadError::Io(_)) => break,
+                Err(MessageReadError::Parse(_)) => self.parse_errors += 1,
+            }
+        }
+        self.bytes_dropped += (bytes.len().saturating_sub(consumed)) as u64;
+        out
+    }
+}
+
+/// The bytes of a raw frame as received.
+pub fn raw_frame(raw: &MAVLinkMessageRaw) -> &[u8] {
+    match raw {
+        MAVLinkMessageRaw::V1(m) => m.raw_bytes(),
+        MAVLinkMessageRaw::V2(m) => m.raw_bytes(),
+    }
+}
+
+/// Parses a CRC-valid raw frame into a message.
+pub fn decode_raw(raw: &MAVLinkMessageRaw, frame: Vec<u8>) -> Option<Decoded> {
+    let message = MavMessage::parse(raw.version(), raw.message_id(), raw.payload()).ok()?;
+    let signed = match raw {
+        MAVLinkMessageRaw::V1(_) => false,
+        MAVLinkMessageRaw::V2(m) => m.incompatibility_flags() & 0x01 != 0,
+    };
+    Some(Decoded {
+        inbound: Inbound {
+            header: MavHeader {
+                system_id: raw.system_id(),
+                component_id: raw.component_id(),
+                sequence: raw.sequence(),
+            },
+            message,
+            frame,
+        },
+        signed,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::common::{HEARTBEAT_DATA, STATUSTEXT_DATA};
+
+    #[test]
+    fn encode_then_decode_round_trips_through_garbage() {
+        let mut enc = Encoder::new(1, 1);
+        let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA::default());
+        let st = MavMessage::STATUSTEXT(STATUSTEXT_DATA::default());
+        let mut bytes = vec![0xFD, 0x00, 0x13, 0x37];
+        bytes.extend(enc.encode(&hb));
+        bytes.extend([0xFE, 0x05, 0x00]);
+        bytes.extend(enc.encode(&st));
+        let mut dec = FrameDecoder::default();
+        let got = dec.decode_all(&bytes);
+        assert_eq!(got.len(), 2);
+        assert!(matches!(got[0].inbound.message, MavMessage::HEARTBEAT(_)));
+        assert!(matches!(got[1].inbound.message, MavMessage::STATUSTEXT(_)));
+        assert_eq!(got[1].inbound.header.sequence, 1);
+        assert_eq!(dec.bytes_dropped, 7);
+    }
+
+    #[test]
+    fn corrupted_crc_is_dropped() {
+        let mut enc = Encoder::new(1, 1);
+        let mut frame = enc.encode(&MavMessage::HEARTBEAT(HEARTBEAT_DATA::default()));
+        let n = frame.len();
+        frame[n - 1] ^= 0xFF;
+        let mut dec = FrameDecoder::default();
+        assert!(dec.decode_all(&frame).is_empty());
+        assert_eq!(dec.bytes_dropped, n as u64);
+    }
+}

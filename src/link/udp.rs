@@ -1,0 +1,148 @@
+//! UDP transport: one socket, datagrams decoded with [`FrameDecoder`](super::FrameDecoder).
+
+use super::{FrameDecoder, Inbound, Link, LinkError, LinkRx, LinkStats, LinkTx, RxKind, TxKind};
+use std::collections::VecDeque;
+use std::net::SocketAddr;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use tokio::net::UdpSocket;
+
+/// How long a peer that spoke to a `udpin` link keeps getting our traffic after it went quiet.
+const PEER_TTL: Duration = Duration::from_secs(30);
+/// How many distinct peers a `udpin` link answers at once.
+const MAX_PEERS: usize = 8;
+
+/// Sending side: a fixed peer (`udpout`) and/or the peers heard recently (`udpin`).
+pub(crate) struct UdpTx {
+    socket: Arc<UdpSocket>,
+    fixed: Option<SocketAddr>,
+    peers: Arc<Mutex<Vec<(SocketAddr, Instant)>>>,
+}
+
+impl UdpTx {
+    pub(crate) fn send(&self, bytes: &[u8]) -> std::io::Result<()> {
+        let mut any = false;
+        if let Some(peer) = self.fixed {
+            self.socket.try_send_to(bytes, peer)?;
+            any = true;
+        }
+        let peers = self.peers.lock().expect("peer list lock");
+        for (peer, _) in peers.iter().filter(|(p, _)| Some(*p) != self.fixed) {
+            self.socket.try_send_to(bytes, *peer)?;
+            any = true;
+        }
+        if any {
+            Ok(())
+        } else {
+            Err(std::io::Error::new(std::io::ErrorKind::NotConnected, "no peer yet"))
+        }
+    }
+}
+
+/// Receiving side: one datagram at a time, frames queued in order.
+pub(crate) struct UdpRx {
+    socket: Arc<UdpSocket>,
+    peers: Arc<Mutex<Vec<(SocketAddr, Instant)>>>,
+    decoder: FrameDecoder,
+    queue: VecDeque<Inbound>,
+    stats: Arc<LinkStats>,
+    name: String,
+    buf: Vec<u8>,
+}
+
+impl UdpRx {
+    pub(crate) async fn recv(&mut self) -> Result<Inbound, LinkError> {
+        loop {
+            if let Some(m) = self.queue.pop_front() {
+                LinkStats::add(&self.stats.received, 1);
+                return Ok(m);
+            }
+            let (n, from) = match self.socket.recv_from(&mut self.buf).await {
+                Ok(x) => x,
+                // ICMP port unreachable from a peer that went away: transient, keep listening.
+                Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
+                Err(e) if e.kind() == std::io::ErrorKind::ConnectionReset => continue,
+                Err(source) => {
+                    return Err(LinkError::Io {
+                        addr: self.name.clone(),
+                        source,
+                    })
+                }
+            };
+            self.note_peer(from);
+            let before = (self.decoder.bytes_dropped, self.decoder.parse_errors);
+            let frames = self.decoder.decode_all(&self.buf[..n]);
+            LinkStats::add(&self.stats.bytes_dropped, self.decoder.bytes_dropped - before.0);
+            LinkStats::add(&self.stats.parse_errors, self.decoder.parse_errors - before.1);
+            self.queue.extend(frames.into_iter().map(|d| d.inbound));
+        }
+    }
+
+    fn note_peer(&self, from: SocketAddr) {
+        let now = Instant::now();
+        let mut peers = self.peers.lock().expect("peer list lock");
+        peers.retain(|(p, t)| *p != from && now.duration_since(*t) < PEER_TTL);
+        peers.push((from, now));
+        if peers.len() > MAX_PEERS {
+            peers.remove(0);
+        }
+    }
+}
+
+pub(super) async fn open_in(addr: SocketAddr) -> Result<Link, LinkError> {
+    let socket = UdpSocket::bind(addr).await.map_err(|source| LinkError::Io {
+        addr: format!("udpin:{addr}"),
+        source,
+    })?;
+    Ok(from_socket(socket, None))
+}
+
+pub(super) async fn open_out(peer: SocketAddr) -> Result<Link, LinkError> {
+    let local: SocketAddr = if peer.ip().is_loopback() {
+        (std::net::Ipv4Addr::LOCALHOST, 0).into()
+    } else if peer.is_ipv4() {
+        (std::net::Ipv4Addr::UNSPECIFIED, 0).into()
+    } else {
+        (std::net::Ipv6Addr::UNSPECIFIED, 0).into()
+    };
+    let socket = UdpSocket::bind(local).await.map_err(|source| LinkError::Io {
+        addr: format!("udpout:{peer}"),
+        source,
+    })?;
+    Ok(from_socket(socket, Some(peer)))
+}
+
+pub(super) fn from_socket(socket: UdpSocket, fixed: Option<SocketAddr>) -> Link {
+    let local = socket
+        .local_addr()
+        .map(|a| a.to_string())
+        .unwrap_or_else(|_| "?".into());
+    let socket = Arc::new(socket);
+    let stats = Arc::new(LinkStats::default());
+    let peers = Arc::new(Mutex::new(Vec::new()));
+    let tx = UdpTx {
+        socket: socket.clone(),
+        fixed,
+        peers: peers.clone(),
+    };
+    let rx = UdpRx {
+        socket,
+        peers,
+        decoder: FrameDecoder::default(),
+        queue: VecDeque::new(),
+        stats: stats.clone(),
+        name: format!("udp:{local}"),
+        buf: vec![0u8; 65536],
+    };
+    Link {
+        tx: LinkTx {
+            inner: TxKind::Udp(Arc::new(tx)),
+            stats: stats.clone(),
+        },
+        rx: LinkRx {
+            inner: RxKind::Udp(rx),
+        },
+        stats,
+        local,
+    }
+}

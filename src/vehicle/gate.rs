@@ -1,0 +1,71 @@
+//! The DOA certificate as the acceptance point's gate: solved (or loaded from its cache) at
+//! start-up, and asked about every target. Without a certificate every target is refused with
+//! the reason.
+
+use super::{GateQuery, TargetGate};
+use crate::certificate::{load_or_solve, AcceptanceInput, AxisState, Certificate, Decision};
+use crate::params::Params;
+use std::path::Path;
+
+/// A gate backed by a certificate, or by the reason there is none.
+pub struct CertificateGate {
+    certificate: Result<Certificate, String>,
+}
+
+impl CertificateGate {
+    /// Certifies `params` (cached beside the parameter file) and wraps the outcome.
+    pub fn for_params(params: &Params, params_path: &Path) -> Self {
+        let dir = params_path
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        let formulation = params.certificate.formulation;
+        let certificate = match load_or_solve(params, formulation, dir) {
+            Ok((cert, outcome)) => {
+                tracing::info!(?outcome, certified = cert.certified, "certificate: {formulation}");
+                if cert.certified {
+                    Ok(cert)
+                } else {
+                    let why = cert
+                        .first_failure()
+                        .map(|(i, a)| format!("axis {i}: {}", a.status.describe()))
+                        .unwrap_or_else(|| "not certified".into());
+                    Err(format!("no certificate ({formulation}): {why}"))
+                }
+            }
+            Err(e) => Err(format!("no certificate: {e}")),
+        };
+        if let Err(why) = &certificate {
+            tracing::warn!("{why}: every position target will be refused");
+        }
+        Self { certificate }
+    }
+
+    /// Wraps an already-computed certificate.
+    pub fn new(certificate: Certificate) -> Self {
+        Self {
+            certificate: Ok(certificate),
+        }
+    }
+}
+
+impl TargetGate for CertificateGate {
+    fn decide(&self, q: &GateQuery) -> Result<String, String> {
+        let cert = self.certificate.as_ref().map_err(Clone::clone)?;
+        let delay = q.delay.ok_or("delay not measured yet")?;
+        let delay_rate = q.delay_rate.ok_or("delay rate not measured yet")?;
+        let axes = std::array::from_fn(|i| AxisState {
+            error: q.error[i],
+            velocity: q.velocity[i],
+        });
+        let input = AcceptanceInput {
+            axes,
+            delay,
+            delay_rate,
+        };
+        match cert.decide(&input) {
+            Decision::Accept { figure } => Ok(format!("{} ok ({figure:.3})", cert.formulation)),
+            Decision::Refuse { reason, .. } => Err(format!("{}: {reason}", cert.formulation)),
+        }
+    }
+}

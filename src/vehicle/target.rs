@@ -1,0 +1,175 @@
+//! Turning SET_POSITION_TARGET_LOCAL_NED into a target candidate: frames, masks, bad fields.
+//! Nothing here decides whether a target is flown; that is the acceptance point's job.
+
+// Ground stations still send superseded forms (SET_MODE, BODY_NED frames, old requests):
+// accepting them is the point, so their deprecation is expected here.
+#![allow(deprecated)]
+
+use crate::control::Target;
+use crate::model::wrap_angle;
+use mavlink::dialects::common::{MavFrame, PositionTargetTypemask, SET_POSITION_TARGET_LOCAL_NED_DATA};
+use nalgebra::{Vector3, Vector6};
+
+/// Bits that must all be set: velocity, acceleration and force targets are not flown.
+fn ignored_motion_bits() -> PositionTargetTypemask {
+    PositionTargetTypemask::POSITION_TARGET_TYPEMASK_VX_IGNORE
+        | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_VY_IGNORE
+        | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_VZ_IGNORE
+        | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AX_IGNORE
+        | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AY_IGNORE
+        | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AZ_IGNORE
+}
+
+/// Reads a local-frame position target relative to the current pose `eta` and the yaw to use
+/// when the message leaves yaw out (`default_yaw`). Errors say why, in a STATUSTEXT-sized text.
+pub fn local_target(
+    m: &SET_POSITION_TARGET_LOCAL_NED_DATA,
+    eta: Option<&Vector6<f64>>,
+    default_yaw: f64,
+) -> Result<Target, String> {
+    use PositionTargetTypemask as T;
+    let mask = m.type_mask;
+    let pos_bits = [
+        T::POSITION_TARGET_TYPEMASK_X_IGNORE,
+        T::POSITION_TARGET_TYPEMASK_Y_IGNORE,
+        T::POSITION_TARGET_TYPEMASK_Z_IGNORE,
+    ];
+    let ignored = pos_bits.iter().filter(|b| mask.contains(**b)).count();
+    if ignored != 0 {
+        return Err(format!(
+            "type_mask 0x{:04X}: x, y and z must all be given",
+            mask.bits()
+        ));
+    }
+    if !mask.contains(ignored_motion_bits()) {
+        return Err(format!(
+            "type_mask 0x{:04X}: velocity/accel targets unsupported",
+            mask.bits()
+        ));
+    }
+    if mask.contains(T::POSITION_TARGET_TYPEMASK_FORCE_SET) {
+        return Err(format!("type_mask 0x{:04X}: force targets unsupported", mask.bits()));
+    }
+    let use_yaw = !mask.contains(T::POSITION_TARGET_TYPEMASK_YAW_IGNORE);
+    let rate_used = !mask.contains(T::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE);
+    if rate_used && m.yaw_rate != 0.0 {
+        return Err("yaw_rate targets unsupported".into());
+    }
+    let p = Vector3::new(f64::from(m.x), f64::from(m.y), f64::from(m.z));
+    if !p.iter().all(|x| x.is_finite()) || (use_yaw && !m.yaw.is_finite()) {
+        return Err("target has a NaN or infinite field".into());
+    }
+    let yaw_in = f64::from(m.yaw);
+    let frame = m.coordinate_frame;
+    let offset = matches!(
+        frame,
+        MavFrame::MAV_FRAME_LOCAL_OFFSET_NED
+            | MavFrame::MAV_FRAME_BODY_NED
+            | MavFrame::MAV_FRAME_BODY_OFFSET_NED
+            | MavFrame::MAV_FRAME_BODY_FRD
+    );
+    let body = matches!(
+        frame,
+        MavFrame::MAV_FRAME_BODY_NED | MavFrame::MAV_FRAME_BODY_OFFSET_NED | MavFrame::MAV_FRAME_BODY_FRD
+    );
+    if !offset && frame != MavFrame::MAV_FRAME_LOCAL_NED {
+        return Err(format!("frame {frame:?} unsupported"));
+    }
+    let (position, yaw) = if offset {
+        let eta = eta.ok_or("no vehicle state for a relative target")?;
+        let heading = eta[5];
+        let d = if body {
+            // Body frames rotate by heading only, as ArduSub does.
+            let (s, c) = heading.sin_cos();
+            Vector3::new(c * p.x - s * p.y, s * p.x + c * p.y, p.z)
+        } else {
+            p
+        };
+        let here = Vector3::new(eta[0], eta[1], eta[2]);
+        let yaw = match (use_yaw, body) {
+            (true, true) => heading + yaw_in,
+            (true, false) => yaw_in,
+            (false, _) => default_yaw,
+        };
+        (here + d, yaw)
+    } else {
+        (p, if use_yaw { yaw_in } else { default_yaw })
+    };
+    Ok(Target {
+        position,
+        yaw: wrap_angle(yaw),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn msg(frame: MavFrame, mask: u16, x: f32, y: f32, z: f32, yaw: f32) -> SET_POSITION_TARGET_LOCAL_NED_DATA {
+        SET_POSITION_TARGET_LOCAL_NED_DATA {
+            x,
+            y,
+            z,
+            yaw,
+            type_mask: PositionTargetTypemask::from_bits_truncate(mask),
+            coordinate_frame: frame,
+            target_system: 1,
+            target_component: 1,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn local_ned_position_and_yaw() {
+        let t = local_target(&msg(MavFrame::MAV_FRAME_LOCAL_NED, 0x9F8, 1.0, 2.0, 3.0, 0.5), None, 0.0)
+            .unwrap();
+        assert_eq!(t.position, Vector3::new(1.0, 2.0, 3.0));
+        assert!((t.yaw - 0.5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn yaw_ignored_keeps_default() {
+        let t = local_target(&msg(MavFrame::MAV_FRAME_LOCAL_NED, 0xDF8, 1.0, 2.0, 3.0, 9.0), None, 0.25)
+            .unwrap();
+        assert_eq!(t.yaw, 0.25);
+    }
+
+    #[test]
+    fn body_offset_rotates_by_heading() {
+        let mut eta = Vector6::zeros();
+        eta[0] = 10.0;
+        eta[5] = std::f64::consts::FRAC_PI_2;
+        let t = local_target(
+            &msg(MavFrame::MAV_FRAME_BODY_OFFSET_NED, 0xDF8, 2.0, 0.0, 1.0, 0.0),
+            Some(&eta),
+            0.0,
+        )
+        .unwrap();
+        assert!((t.position - Vector3::new(10.0, 2.0, 1.0)).norm() < 1e-9);
+    }
+
+    #[test]
+    fn qgc_change_altitude_is_an_offset() {
+        let mut eta = Vector6::zeros();
+        eta[2] = 2.0;
+        let t = local_target(
+            &msg(MavFrame::MAV_FRAME_LOCAL_OFFSET_NED, 0xFFF8, 0.0, 0.0, -1.0, 0.0),
+            Some(&eta),
+            0.0,
+        )
+        .unwrap();
+        assert!((t.position.z - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn refusals_say_why() {
+        let nan = local_target(&msg(MavFrame::MAV_FRAME_LOCAL_NED, 0xDF8, f32::NAN, 0.0, 0.0, 0.0), None, 0.0);
+        assert!(nan.unwrap_err().contains("NaN"));
+        let frame = local_target(&msg(MavFrame::MAV_FRAME_GLOBAL, 0xDF8, 0.0, 0.0, 0.0, 0.0), None, 0.0);
+        assert!(frame.unwrap_err().contains("unsupported"));
+        let partial = local_target(&msg(MavFrame::MAV_FRAME_LOCAL_NED, 0x0DFC, 0.0, 0.0, 0.0, 0.0), None, 0.0);
+        assert!(partial.unwrap_err().contains("x, y and z"));
+        let vel = local_target(&msg(MavFrame::MAV_FRAME_LOCAL_NED, 0x0DC0, 0.0, 0.0, 0.0, 0.0), None, 0.0);
+        assert!(vel.unwrap_err().contains("velocity"));
+    }
+}

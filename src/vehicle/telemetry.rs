@@ -1,0 +1,126 @@
+//! Telemetry: a per-message stream scheduler (rates settable per message id) and STATUSTEXT
+//! chunking.
+
+use mavlink::dialects::common::{MavMessage, MavSeverity, STATUSTEXT_DATA};
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+/// Message ids of the streams this endpoint produces.
+pub mod ids {
+    /// HEARTBEAT.
+    pub const HEARTBEAT: u32 = 0;
+    /// SYS_STATUS.
+    pub const SYS_STATUS: u32 = 1;
+    /// ATTITUDE.
+    pub const ATTITUDE: u32 = 30;
+    /// LOCAL_POSITION_NED.
+    pub const LOCAL_POSITION_NED: u32 = 32;
+    /// POSITION_TARGET_LOCAL_NED.
+    pub const POSITION_TARGET_LOCAL_NED: u32 = 85;
+    /// NAMED_VALUE_FLOAT (the delay figures).
+    pub const NAMED_VALUE_FLOAT: u32 = 251;
+    /// TIMESYNC (requests towards the ground station, for its round trip).
+    pub const TIMESYNC: u32 = 111;
+}
+
+/// When each stream is due next.
+#[derive(Debug, Clone, Default)]
+pub struct Scheduler {
+    streams: BTreeMap<u32, (Duration, Duration)>,
+}
+
+impl Scheduler {
+    /// Sets the rate of message `id` (Hz); 0 stops it.
+    pub fn set_rate(&mut self, id: u32, hz: f64, now: Duration) {
+        if hz <= 0.0 || !hz.is_finite() {
+            self.streams.remove(&id);
+        } else {
+            self.streams.insert(id, (Duration::from_secs_f64(1.0 / hz), now));
+        }
+    }
+
+    /// The interval of message `id`, if it streams.
+    pub fn interval(&self, id: u32) -> Option<Duration> {
+        self.streams.get(&id).map(|(p, _)| *p)
+    }
+
+    /// The message ids due at `now`; each is rescheduled one period later (without piling up
+    /// when the loop was late).
+    pub fn due(&mut self, now: Duration) -> Vec<u32> {
+        let mut out = Vec::new();
+        for (id, (period, next)) in self.streams.iter_mut() {
+            if now >= *next {
+                out.push(*id);
+                *next += *period;
+                if *next < now {
+                    *next = now + *period;
+                }
+            }
+        }
+        out
+    }
+}
+
+/// STATUSTEXT messages for `text`: one if it fits in 50 characters, else MAVLink 2 chunks that
+/// share an `id`.
+pub fn statustext(severity: MavSeverity, text: &str, id: u16) -> Vec<MavMessage> {
+    let bytes = text.as_bytes();
+    if bytes.len() <= 50 {
+        return vec![MavMessage::STATUSTEXT(STATUSTEXT_DATA {
+            severity,
+            text: text.into(),
+            id: 0,
+            chunk_seq: 0,
+        })];
+    }
+    bytes
+        .chunks(50)
+        .enumerate()
+        .map(|(i, chunk)| {
+            let mut arr = [0u8; 50];
+            arr[..chunk.len()].copy_from_slice(chunk);
+            MavMessage::STATUSTEXT(STATUSTEXT_DATA {
+                severity,
+                text: arr.into(),
+                id,
+                chunk_seq: i as u8,
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scheduler_keeps_rates() {
+        let mut s = Scheduler::default();
+        s.set_rate(ids::HEARTBEAT, 1.0, Duration::ZERO);
+        s.set_rate(ids::ATTITUDE, 10.0, Duration::ZERO);
+        let mut hb = 0;
+        let mut att = 0;
+        for ms in (0..3000).step_by(10) {
+            for id in s.due(Duration::from_millis(ms)) {
+                match id {
+                    ids::HEARTBEAT => hb += 1,
+                    ids::ATTITUDE => att += 1,
+                    _ => unreachable!(),
+                }
+            }
+        }
+        assert_eq!(hb, 3);
+        assert_eq!(att, 30);
+        s.set_rate(ids::ATTITUDE, 0.0, Duration::ZERO);
+        assert!(s.interval(ids::ATTITUDE).is_none());
+    }
+
+    #[test]
+    fn long_text_is_chunked() {
+        let t = "x".repeat(120);
+        let m = statustext(MavSeverity::MAV_SEVERITY_INFO, &t, 7);
+        assert_eq!(m.len(), 3);
+        let short = statustext(MavSeverity::MAV_SEVERITY_INFO, "hi", 7);
+        assert_eq!(short.len(), 1);
+    }
+}

@@ -1,0 +1,267 @@
+//! Shared fixtures for process-level tests: the real binaries, real loopback sockets, a test
+//! ground station speaking MAVLink through the crate's own link layer. Every wait has a timeout.
+
+#![allow(dead_code)]
+
+use mavlink::dialects::common::*;
+use rovbridge::link::{Encoder, Inbound, Link};
+use std::path::{Path, PathBuf};
+use std::process::Stdio;
+use std::time::Duration;
+use tokio::io::{AsyncBufReadExt, BufReader};
+use tokio::net::UdpSocket;
+use tokio::process::{Child, Command};
+
+/// The repository root.
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The rovbridge binary under test.
+pub fn rovbridge_bin() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_rovbridge"))
+}
+
+/// The rov-sitl binary (built beside rovbridge by `cargo test --workspace`).
+pub fn sitl_bin() -> PathBuf {
+    rovbridge_bin().with_file_name("rov-sitl")
+}
+
+/// The default parameter file.
+pub fn default_params() -> PathBuf {
+    root().join("params/bluerov2.toml")
+}
+
+/// A process that is killed when the test ends, with the `ready` line it printed.
+pub struct Proc {
+    pub child: Child,
+    pub ready: String,
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.child.start_kill();
+    }
+}
+
+/// Starts `bin args...` and waits (10 s at most) for its `... ready ...` line on stdout.
+pub async fn spawn_ready(bin: &Path, args: &[String]) -> Proc {
+    let mut child = Command::new(bin)
+        .args(args)
+        .current_dir(root())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .kill_on_drop(true)
+        .spawn()
+        .unwrap_or_else(|e| panic!("spawn {}: {e}", bin.display()));
+    let stdout = child.stdout.take().unwrap();
+    let mut lines = BufReader::new(stdout).lines();
+    let ready = tokio::time::timeout(Duration::from_secs(10), async {
+        while let Some(line) = lines.next_line().await.unwrap() {
+            if line.contains(" ready ") {
+                return line;
+            }
+        }
+        panic!("{} exited before it was ready", bin.display());
+    })
+    .await
+    .expect("process ready within 10 s");
+    // Keep draining stdout so the child never blocks on a full pipe.
+    tokio::spawn(async move { while let Ok(Some(_)) = lines.next_line().await {} });
+    Proc { child, ready }
+}
+
+/// The value of `key=` in a ready line.
+pub fn ready_field(ready: &str, key: &str) -> String {
+    ready
+        .split_whitespace()
+        .find_map(|w| w.strip_prefix(&format!("{key}=")))
+        .unwrap_or_else(|| panic!("no {key}= in {ready}"))
+        .to_string()
+}
+
+/// A ground station on a real UDP socket at 127.0.0.1 (system 255, component 190).
+pub struct Gcs {
+    pub link: Link,
+    pub enc: Encoder,
+    pub port: u16,
+}
+
+impl Gcs {
+    /// Binds 127.0.0.1:0; the bridge is pointed at `udpout:127.0.0.1:<port>`.
+    pub async fn bind() -> Self {
+        let sock = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+        let port = sock.local_addr().unwrap().port();
+        Self {
+            link: Link::from_udp_socket(sock, None),
+            enc: Encoder::new(255, 190),
+            port,
+        }
+    }
+
+    /// Wraps a link that is already open (e.g. one end of a pseudo-terminal pair).
+    pub fn over(link: Link) -> Self {
+        Self {
+            link,
+            enc: Encoder::new(255, 190),
+            port: 0,
+        }
+    }
+
+    /// The address to give the bridge as `--gcs`.
+    pub fn addr(&self) -> String {
+        format!("udpout:127.0.0.1:{}", self.port)
+    }
+
+    /// Sends one message.
+    pub fn send(&mut self, m: &MavMessage) {
+        let bytes = self.enc.encode(m);
+        self.link.tx.send_frame(&bytes);
+    }
+
+    /// Sends raw bytes (garbage, broken frames).
+    pub fn send_raw(&self, bytes: &[u8]) {
+        self.link.tx.send_frame(bytes);
+    }
+
+    /// The next message from the bridge, within `within`.
+    pub async fn recv(&mut self, within: Duration) -> Option<Inbound> {
+        tokio::time::timeout(within, self.link.rx.recv())
+            .await
+            .ok()
+            .and_then(|r| r.ok())
+    }
+
+    /// Waits for a message `pick` returns `Some` for; panics after `within`.
+    pub async fn wait_for<T>(
+        &mut self,
+        within: Duration,
+        what: &str,
+        mut pick: impl FnMut(&MavMessage) -> Option<T>,
+    ) -> T {
+        let deadline = tokio::time::Instant::now() + within;
+        loop {
+            let left = deadline.saturating_duration_since(tokio::time::Instant::now());
+            let m = self
+                .recv(left)
+                .await
+                .unwrap_or_else(|| panic!("timed out after {within:?} waiting for {what}"));
+            if m.header.system_id == 1 {
+                if let Some(t) = pick(&m.message) {
+                    return t;
+                }
+            }
+        }
+    }
+
+    /// Waits for the first HEARTBEAT (readiness).
+    pub async fn wait_heartbeat(&mut self) -> HEARTBEAT_DATA {
+        self.wait_for(Duration::from_secs(10), "HEARTBEAT", |m| match m {
+            MavMessage::HEARTBEAT(h) => Some(h.clone()),
+            _ => None,
+        })
+        .await
+    }
+
+    /// Sends a COMMAND_LONG and waits for its COMMAND_ACK.
+    pub async fn command(&mut self, command: MavCmd, params: [f32; 7]) -> MavResult {
+        self.send(&MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            param1: params[0],
+            param2: params[1],
+            param3: params[2],
+            param4: params[3],
+            param5: params[4],
+            param6: params[5],
+            param7: params[6],
+            command,
+            target_system: 1,
+            target_component: 1,
+            confirmation: 0,
+        }));
+        self.wait_for(Duration::from_secs(5), "COMMAND_ACK", |m| match m {
+            MavMessage::COMMAND_ACK(a) if a.command == command => Some(a.result),
+            _ => None,
+        })
+        .await
+    }
+
+    /// Arms and switches to GUIDED, asserting both are accepted.
+    pub async fn arm_guided(&mut self) {
+        // The vehicle needs fresh state before it arms: wait for a position report first.
+        self.wait_for(Duration::from_secs(10), "LOCAL_POSITION_NED", |m| {
+            matches!(m, MavMessage::LOCAL_POSITION_NED(_)).then_some(())
+        })
+        .await;
+        let r = self.command(MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0]).await;
+        assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED, "GUIDED");
+        let r = self
+            .command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+            .await;
+        assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED, "arm");
+    }
+
+    /// Sends a LOCAL_NED position + yaw target.
+    pub fn target(&mut self, frame: MavFrame, mask: u16, xyz: [f32; 3], yaw: f32) {
+        self.send(&MavMessage::SET_POSITION_TARGET_LOCAL_NED(
+            SET_POSITION_TARGET_LOCAL_NED_DATA {
+                x: xyz[0],
+                y: xyz[1],
+                z: xyz[2],
+                yaw,
+                type_mask: PositionTargetTypemask::from_bits_truncate(mask),
+                coordinate_frame: frame,
+                target_system: 1,
+                target_component: 1,
+                ..Default::default()
+            },
+        ));
+    }
+
+    /// Waits for a STATUSTEXT containing `needle`; returns its text.
+    pub async fn wait_text(&mut self, needle: &str, within: Duration) -> String {
+        self.wait_for(within, &format!("STATUSTEXT containing {needle:?}"), |m| match m {
+            MavMessage::STATUSTEXT(s) => {
+                let t = String::from_utf8_lossy(&s.text[..]).trim_end_matches('\0').to_string();
+                t.contains(needle).then_some(t)
+            }
+            _ => None,
+        })
+        .await
+    }
+
+    /// The next POSITION_TARGET_LOCAL_NED echo.
+    pub async fn echoed_target(&mut self) -> POSITION_TARGET_LOCAL_NED_DATA {
+        self.wait_for(Duration::from_secs(5), "POSITION_TARGET_LOCAL_NED", |m| match m {
+            MavMessage::POSITION_TARGET_LOCAL_NED(t) => Some(t.clone()),
+            _ => None,
+        })
+        .await
+    }
+
+    /// Waits until LOCAL_POSITION_NED is within `tol` of `xyz`; returns the last report.
+    pub async fn wait_position(&mut self, xyz: [f32; 3], tol: f32, within: Duration) -> LOCAL_POSITION_NED_DATA {
+        self.wait_for(within, "position converged", |m| match m {
+            MavMessage::LOCAL_POSITION_NED(p) => {
+                let d = ((p.x - xyz[0]).powi(2) + (p.y - xyz[1]).powi(2) + (p.z - xyz[2]).powi(2)).sqrt();
+                (d < tol).then(|| p.clone())
+            }
+            _ => None,
+        })
+        .await
+    }
+}
+
+/// Starts `rovbridge sim` (lockstep unless `extra` says otherwise) towards `gcs`.
+pub async fn start_sim(gcs: &Gcs, extra: &[&str]) -> Proc {
+    let mut args = vec![
+        "sim".to_string(),
+        "--params".into(),
+        default_params().display().to_string(),
+        "--gcs".into(),
+        gcs.addr(),
+        "--sitl".into(),
+        sitl_bin().display().to_string(),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    spawn_ready(&rovbridge_bin(), &args).await
+}

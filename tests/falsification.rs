@@ -1,0 +1,287 @@
+//! Falsification of the `global` certificate of `params/bluerov2.toml`.
+//!
+//! 1. Per axis (what the theorem is about): 320 flights of the delayed saturated loop across
+//!    the certified set (masses and damping at both ends of their ranges, initial speeds up to
+//!    the bound, far targets, constant-worst, random and adversarial delay profiles inside the
+//!    bounds), the functional V evaluated along every run: every run converges and V never
+//!    increases beyond the quadrature tolerance.
+//! 2. Positive controls: the same monitor flags runs outside the assumptions (delay above d2,
+//!    mass below m1).
+//! 3. The coupled 6-DOF plant (x-y-yaw coupling through the heading, Coriolis and the Munk
+//!    moment, which the per-axis proof does not cover): flights from far targets at every
+//!    heading with delays inside the bounds all converge (tested, not proved).
+
+use nalgebra::{Vector3, Vector6};
+use rand::rngs::SmallRng;
+use rand::{Rng, SeedableRng};
+use rov_sitl::plant::Plant;
+use rovbridge::certificate::global::{GlobalData, GlobalSolution};
+use rovbridge::certificate::monitor::{largest_increase, AxisSim, Run};
+use rovbridge::certificate::{certify, Certificate, Formulation};
+use rovbridge::control::{PdLaw, StateSample, Target};
+use rovbridge::model::{rotation, VehicleModel};
+use rovbridge::params::Params;
+use std::collections::VecDeque;
+
+/// Step of the per-axis simulations (s); d2 = 0.2 s is 100 steps.
+const H: f64 = 2e-3;
+/// V may rise by this fraction of V(0) between evaluations (quadrature and RK4 error).
+const V_TOL: f64 = 1e-5;
+
+fn bluerov2() -> (Params, Certificate) {
+    let p = Params::load(concat!(env!("CARGO_MANIFEST_DIR"), "/params/bluerov2.toml")).unwrap();
+    let c = certify(&p, Formulation::Global).unwrap();
+    assert!(c.certified);
+    (p, c)
+}
+
+/// A delay profile sampled on a grid of `H`, linearly interpolated.
+struct Profile(Vec<f64>);
+
+impl Profile {
+    fn at(&self, t: f64) -> f64 {
+        let s = (t / H).max(0.0);
+        let i = (s.floor() as usize).min(self.0.len() - 2);
+        let f = (s - i as f64).min(1.0);
+        self.0[i] * (1.0 - f) + self.0[i + 1] * f
+    }
+
+    /// Rate-limited profile inside [lo, hi] with rates in [mu1, mu2]: `pick(t, d)` chooses the
+    /// rate, clipped so that the bounds hold (a clipped rate is 0, inside [mu1, mu2]).
+    fn build(seconds: f64, lo: f64, hi: f64, d0: f64, mut rate: impl FnMut(f64, f64) -> f64) -> Self {
+        let n = (seconds / H) as usize + 4;
+        let mut d = d0.clamp(lo, hi);
+        let mut out = Vec::with_capacity(n);
+        for k in 0..n {
+            out.push(d);
+            let r = rate(k as f64 * H, d);
+            d = (d + r * H).clamp(lo, hi);
+        }
+        Self(out)
+    }
+}
+
+fn check_profile(p: &Profile, lo: f64, hi: f64, mu1: f64, mu2: f64) {
+    for w in p.0.windows(2) {
+        let r = (w[1] - w[0]) / H;
+        assert!(w[0] >= lo - 1e-12 && w[0] <= hi + 1e-12);
+        assert!(r >= mu1 - 1e-9 && r <= mu2 + 1e-9, "rate {r}");
+    }
+}
+
+struct Flight {
+    converged: bool,
+    increase: f64,
+}
+
+fn fly_axis(
+    data: &GlobalData,
+    sol: &GlobalSolution,
+    sim: &AxisSim,
+    e0: f64,
+    v0: f64,
+    seconds: f64,
+    profile: &Profile,
+) -> (Run, Flight) {
+    let run = sim.run(e0, v0, seconds, H, data.d2.max(0.6), |t| profile.at(t));
+    let (increase, _) = largest_increase(data, sol, sim.mass, &run, 5);
+    let n = run.e.len();
+    let tail = n - (2.0 / H) as usize;
+    let settled = (tail..n).all(|i| run.e[i].abs() < 1e-2 && run.v[i].abs() < 1e-2);
+    (
+        run,
+        Flight {
+            converged: settled,
+            increase,
+        },
+    )
+}
+
+#[test]
+fn per_axis_flights_across_the_certified_set_never_increase_v() {
+    let (p, c) = bluerov2();
+    let d = p.delay;
+    let mut rng = SmallRng::seed_from_u64(0x5eed_ce27);
+    let mut flights = 0;
+    let mut worst: f64 = f64::NEG_INFINITY;
+    for ax in &c.axes {
+        let (data, sol) = ax.global.as_ref().unwrap();
+        let pl = &ax.plant;
+        let vb = ax.velocity_bound.unwrap();
+        let far: f64 = if ax.axis == "yaw" { 12.0 } else { 25.0 };
+        for &mass in &pl.mass {
+            for corner in 0..2 {
+                let sim = AxisSim {
+                    mass,
+                    lambda: pl.damping_linear[corner],
+                    quad: pl.damping_quadratic[corner],
+                    kp: pl.kp,
+                    kd: pl.kd,
+                    saturation: pl.saturation,
+                };
+                for profile_kind in 0..4 {
+                    for init in 0..5 {
+                        let (e0, v0): (f64, f64) = match init {
+                            0 => (far, 0.0),
+                            1 => (-far, vb * 0.999),
+                            2 => (far * 0.3, -vb * 0.999),
+                            3 => (rng.gen_range(-far..far), rng.gen_range(-vb..vb)),
+                            _ => (rng.gen_range(-1.0..1.0), rng.gen_range(-vb..vb)),
+                        };
+                        let seconds = 2.0 * e0.abs() / ax.plant.terminal_speed.unwrap() + 25.0;
+                        let seed: u64 = rng.gen();
+                        let profile = match profile_kind {
+                            // The worst constant delay.
+                            0 => Profile::build(seconds, 0.0, d.d2, d.d2, |_, _| 0.0),
+                            // Random rate-limited walk.
+                            1 => {
+                                let mut r = SmallRng::seed_from_u64(seed);
+                                let mut rate = 0.0;
+                                Profile::build(seconds, 0.0, d.d2, r.gen_range(0.0..d.d2), move |_, _| {
+                                    if r.gen_bool(0.02) {
+                                        rate = r.gen_range(d.mu1..d.mu2);
+                                    }
+                                    rate
+                                })
+                            }
+                            // Adversarial: sweep the whole range as fast as allowed, both ways.
+                            2 => {
+                                let mut up = true;
+                                Profile::build(seconds, 0.0, d.d2, 0.0, move |_, dd| {
+                                    if dd >= d.d2 - 1e-9 {
+                                        up = false;
+                                    } else if dd <= 1e-9 {
+                                        up = true;
+                                    }
+                                    if up { d.mu2 } else { d.mu1 }
+                                })
+                            }
+                            // Adversarial: shrink the delay while the error is being corrected
+                            // (delay largest at the start, then falling at the fastest rate).
+                            _ => Profile::build(seconds, 0.0, d.d2, d.d2, |t, _| {
+                                if t < 1.0 { 0.0 } else { d.mu1 }
+                            }),
+                        };
+                        check_profile(&profile, 0.0, d.d2, d.mu1, d.mu2);
+                        let (_, f) = fly_axis(data, sol, &sim, e0, v0, seconds, &profile);
+                        flights += 1;
+                        worst = worst.max(f.increase);
+                        assert!(
+                            f.converged,
+                            "{} m={mass} corner={corner} profile={profile_kind} e0={e0} v0={v0}: \
+                             did not converge",
+                            ax.axis
+                        );
+                        assert!(
+                            f.increase <= V_TOL,
+                            "{} m={mass} corner={corner} profile={profile_kind} e0={e0} v0={v0}: \
+                             V rose by {:.3e} of V(0)",
+                            ax.axis,
+                            f.increase
+                        );
+                    }
+                }
+            }
+        }
+    }
+    println!("{flights} per-axis flights, largest relative V increase {worst:.3e}");
+    assert!(flights >= 300);
+}
+
+#[test]
+fn positive_controls_are_flagged_by_the_same_monitor() {
+    let (_, c) = bluerov2();
+    let ax = &c.axes[0];
+    let (data, sol) = ax.global.as_ref().unwrap();
+    let pl = &ax.plant;
+    let base = AxisSim {
+        mass: pl.mass[0],
+        lambda: pl.damping_linear[0],
+        quad: pl.damping_quadratic[0],
+        kp: pl.kp,
+        kd: pl.kd,
+        saturation: pl.saturation,
+    };
+    // Delay three times d2 (constant): outside the certificate.
+    let long = Profile::build(40.0, 0.0, 1.0, 3.0 * data.d2, |_, _| 0.0);
+    let (_, f) = fly_axis(data, sol, &base, 5.0, 0.0, 40.0, &long);
+    assert!(f.increase > 100.0 * V_TOL, "delay above d2 not flagged: {:.3e}", f.increase);
+    // Mass a tenth of m1 at the certified worst delay.
+    let light = AxisSim {
+        mass: 0.1 * pl.mass[0],
+        ..base
+    };
+    let worst = Profile::build(40.0, 0.0, data.d2, data.d2, |_, _| 0.0);
+    let (_, f) = fly_axis(data, sol, &light, 5.0, 0.0, 40.0, &worst);
+    assert!(f.increase > 100.0 * V_TOL, "mass below m1 not flagged: {:.3e}", f.increase);
+    // And the same runs inside the assumptions are not flagged.
+    let (_, f) = fly_axis(data, sol, &base, 5.0, 0.0, 40.0, &worst);
+    assert!(f.increase <= V_TOL && f.converged);
+}
+
+/// The full 6-DOF plant with the delayed PD law, the delay following `profile`.
+fn fly_6dof(
+    p: &Params,
+    eta0: Vector6<f64>,
+    nu0: Vector6<f64>,
+    target: Target,
+    seconds: f64,
+    profile: &Profile,
+) -> [f64; 4] {
+    let law = PdLaw::new(p, VehicleModel::new(p).unwrap());
+    let mut plant = Plant::new(p).unwrap();
+    plant.set_state(eta0, nu0);
+    let dt = plant.physics_dt();
+    let mut hist: VecDeque<(f64, StateSample)> = VecDeque::new();
+    hist.push_back((0.0, plant.sample()));
+    let mut t = 0.0;
+    while t < seconds {
+        // The sample the bridge's command was computed from: the latest one at least d old.
+        let want = t - profile.at(t);
+        while hist.len() > 1 && hist[1].0 <= want + 1e-12 {
+            hist.pop_front();
+        }
+        let cmd = law.step(&hist[0].1, &target);
+        plant.set_thrusts(&cmd.thrusts);
+        plant.step(dt);
+        t += dt;
+        hist.push_back((t, plant.sample()));
+    }
+    target.error(plant.eta())
+}
+
+#[test]
+fn coupled_6dof_flights_from_far_targets_at_every_heading_converge() {
+    let (p, c) = bluerov2();
+    let d = p.delay;
+    let mut rng = SmallRng::seed_from_u64(7);
+    let n = 16;
+    for k in 0..n {
+        let psi0 = std::f64::consts::TAU * k as f64 / n as f64 - std::f64::consts::PI;
+        let eta0 = Vector6::new(0.0, 0.0, 5.0, 0.0, 0.0, psi0);
+        let tgt = Target {
+            position: Vector3::new(rng.gen_range(-20.0..20.0), rng.gen_range(-20.0..20.0), rng.gen_range(0.0..10.0)),
+            yaw: rng.gen_range(-3.1..3.1),
+        };
+        // Initial body velocity up to 0.7 of the certified bound in world terms, random direction.
+        let vb = c.velocity_bound.unwrap() * 0.7;
+        let vw = Vector3::new(rng.gen_range(-vb..vb), rng.gen_range(-vb..vb), rng.gen_range(-vb..vb)) / 3f64.sqrt();
+        let vbody = rotation(0.0, 0.0, psi0).transpose() * vw;
+        let nu0 = Vector6::new(vbody.x, vbody.y, vbody.z, 0.0, 0.0, rng.gen_range(-1.0..1.0));
+        let seed: u64 = rng.gen();
+        let mut r = SmallRng::seed_from_u64(seed);
+        let mut rate = 0.0;
+        let profile = Profile::build(60.0, 0.0, d.d2, d.d2, move |_, _| {
+            if r.gen_bool(0.01) {
+                rate = r.gen_range(d.mu1..d.mu2);
+            }
+            rate
+        });
+        let e = fly_6dof(&p, eta0, nu0, tgt, 60.0, &profile);
+        assert!(
+            e[..3].iter().all(|x| x.abs() < 0.02) && e[3].abs() < 0.02,
+            "heading {psi0:.2} target {:?}: final error {e:?}",
+            tgt
+        );
+    }
+}
