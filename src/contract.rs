@@ -11,7 +11,7 @@
 //!   sample it was computed from, `controls[i]` = thrust of thruster i normalised by its limit
 //!   in that direction (-1..1), `mode` with SAFETY_ARMED when thrust is allowed.
 
-use crate::control::{StateSample, Stamp};
+use crate::control::{Stamp, StateSample};
 use crate::model::VehicleModel;
 use mavlink::dialects::common::{
     HilActuatorControlsFlags, MavFrame, MavMessage, MavModeFlag, HIL_ACTUATOR_CONTROLS_DATA,
@@ -87,7 +87,8 @@ pub enum ContractError {
 
 /// Decodes an ODOMETRY message into a state sample.
 pub fn parse_state(m: &ODOMETRY_DATA) -> Result<StateSample, ContractError> {
-    if m.frame_id != MavFrame::MAV_FRAME_LOCAL_NED || m.child_frame_id != MavFrame::MAV_FRAME_BODY_FRD
+    if m.frame_id != MavFrame::MAV_FRAME_LOCAL_NED
+        || m.child_frame_id != MavFrame::MAV_FRAME_BODY_FRD
     {
         return Err(ContractError::Frames(m.frame_id, m.child_frame_id));
     }
@@ -107,7 +108,14 @@ pub fn parse_state(m: &ODOMETRY_DATA) -> Result<StateSample, ContractError> {
     let (roll, pitch, yaw) = q.euler_angles();
     let sample = StateSample {
         stamp: Stamp(m.time_usec),
-        eta: Vector6::new(f64::from(m.x), f64::from(m.y), f64::from(m.z), roll, pitch, yaw),
+        eta: Vector6::new(
+            f64::from(m.x),
+            f64::from(m.y),
+            f64::from(m.z),
+            roll,
+            pitch,
+            yaw,
+        ),
         nu: Vector6::new(
             f64::from(m.vx),
             f64::from(m.vy),
@@ -155,7 +163,11 @@ pub fn command_message(cmd: &WireCommand, model: &VehicleModel) -> MavMessage {
             model.max_reverse[i]
         };
         let u = if limit > 0.0 { f / limit } else { 0.0 };
-        controls[i] = if cmd.armed { u.clamp(-1.0, 1.0) as f32 } else { 0.0 };
+        controls[i] = if cmd.armed {
+            u.clamp(-1.0, 1.0) as f32
+        } else {
+            0.0
+        };
     }
     let mode = if cmd.armed {
         MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED | MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
@@ -249,7 +261,12 @@ mod tests {
         let back = parse_echo(&t).unwrap();
         assert_eq!(back, e);
         assert!((back.delay() - 0.055).abs() < 1e-12);
-        assert!(parse_echo(&TIMESYNC_DATA { tc1: 0, ts1: 5, ..Default::default() }).is_none());
+        assert!(parse_echo(&TIMESYNC_DATA {
+            tc1: 0,
+            ts1: 5,
+            ..Default::default()
+        })
+        .is_none());
     }
 
     #[test]

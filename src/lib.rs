@@ -10,6 +10,7 @@
 //! machine fed with messages and clock ticks, so that it can be tested and fuzzed without sockets.
 
 pub mod certificate;
+pub mod commands;
 pub mod contract;
 pub mod control;
 pub mod link;

@@ -23,6 +23,8 @@ enum Cmd {
     Run(RunArgs),
     /// Run the endpoint against a simulated vehicle (rov-sitl as a child process).
     Sim(SimArgs),
+    /// Certify the domain of attraction for a parameter file (both formulations available).
+    Certify(rovbridge::commands::certify::CertifyArgs),
 }
 
 #[derive(Debug, Args)]
@@ -83,6 +85,7 @@ fn main() -> anyhow::Result<()> {
     match cli.command {
         Cmd::Run(a) => rt.block_on(run(a)),
         Cmd::Sim(a) => rt.block_on(sim(a)),
+        Cmd::Certify(a) => rovbridge::commands::certify::run(a),
     }
 }
 
@@ -141,7 +144,10 @@ async fn sim(a: SimArgs) -> anyhow::Result<()> {
                 // SAFETY: kill(2) on our own child's pid has no memory-safety preconditions.
                 unsafe { libc::kill(pid as i32, libc::SIGTERM) };
             }
-            if tokio::time::timeout(std::time::Duration::from_secs(5), child.wait()).await.is_err() {
+            if tokio::time::timeout(std::time::Duration::from_secs(5), child.wait())
+                .await
+                .is_err()
+            {
                 let _ = child.start_kill();
                 let _ = child.wait().await;
             }

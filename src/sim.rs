@@ -27,7 +27,18 @@ pub async fn start_sitl(
             sitl.display()
         );
     }
-    let child = Command::new(sitl)
+    let mut command = Command::new(sitl);
+    // SAFETY: prctl in the forked child before exec only sets a kernel attribute; it touches no
+    // memory of ours. It makes the simulator die with the bridge, even if the bridge is killed.
+    unsafe {
+        command.pre_exec(|| {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    let child = command
         .arg("--params")
         .arg(params)
         .arg("--link")

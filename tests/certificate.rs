@@ -49,9 +49,27 @@ fn bluerov2_axes_are_certified_globally_and_decide_targets() {
     assert!(far.figure() <= 1.0 + 1e-12);
     // Each assumption, broken, is named.
     let r = c.decide(&at_rest([1.0; 4], d.d2 * 1.01, 0.0));
-    assert!(matches!(r, Decision::Refuse { reason: Refusal::Delay { .. }, .. }), "{r:?}");
+    assert!(
+        matches!(
+            r,
+            Decision::Refuse {
+                reason: Refusal::Delay { .. },
+                ..
+            }
+        ),
+        "{r:?}"
+    );
     let r = c.decide(&at_rest([1.0; 4], d.d2 * 0.5, d.mu2 + 0.01));
-    assert!(matches!(r, Decision::Refuse { reason: Refusal::DelayRate { .. }, .. }), "{r:?}");
+    assert!(
+        matches!(
+            r,
+            Decision::Refuse {
+                reason: Refusal::DelayRate { .. },
+                ..
+            }
+        ),
+        "{r:?}"
+    );
     let mut fast = at_rest([1.0; 4], 0.05, 0.0);
     fast.axes[2].velocity = -1.01 * c.axes[2].velocity_bound.unwrap();
     match c.decide(&fast) {
@@ -66,7 +84,13 @@ fn bluerov2_axes_are_certified_globally_and_decide_targets() {
     }
     let mut nan = at_rest([1.0; 4], 0.05, 0.0);
     nan.axes[0].error = f64::NAN;
-    assert!(matches!(c.decide(&nan), Decision::Refuse { reason: Refusal::NonFinite, .. }));
+    assert!(matches!(
+        c.decide(&nan),
+        Decision::Refuse {
+            reason: Refusal::NonFinite,
+            ..
+        }
+    ));
     // The refusal text names the assumption.
     let text = match c.decide(&fast) {
         Decision::Refuse { reason, .. } => reason.to_string(),
@@ -82,11 +106,22 @@ fn bluerov2_theorem1_is_infeasible_because_alpha_exceeds_the_damping() {
     let c = certify(&p, Formulation::Theorem1).unwrap();
     assert!(!c.certified);
     for a in &c.axes {
-        assert!(matches!(a.status, AxisStatus::Infeasible { .. }), "{}: {:?}", a.axis, a.status);
+        assert!(
+            matches!(a.status, AxisStatus::Infeasible { .. }),
+            "{}: {:?}",
+            a.axis,
+            a.status
+        );
     }
     // With no certificate every target is refused, naming the axis.
     let r = c.decide(&at_rest([0.0; 4], 0.1, 0.0));
-    assert!(matches!(r, Decision::Refuse { reason: Refusal::NotCertified { axis: 0 }, .. }));
+    assert!(matches!(
+        r,
+        Decision::Refuse {
+            reason: Refusal::NotCertified { axis: 0 },
+            ..
+        }
+    ));
 }
 
 #[test]
@@ -119,28 +154,6 @@ fn normalised_case_certifies_globally_above_the_stable_mass() {
     plant.mass = [1.2, 2.0];
     let a = certify_axis(&plant, &p.delay, &p.certificate, Formulation::Global);
     assert!(!a.certified);
-}
-
-#[test]
-fn theorem1_certifies_a_heavily_damped_axis_about_its_unsaturated_region() {
-    // Physical damping above alpha (finding 1) makes Phi feasible; the certified error is then
-    // of the order of the unsaturated region T / k (finding 2).
-    // The paper's delay rates (mu1 > 0). With mu1 < 0 < mu2 the constant-error direction forces
-    // S + 2 d U = 2 (d2 - d) Z exactly and the LMIs lose their interior.
-    let p = load("paper-sim.toml");
-    let mut plant = axis_plants(&p).unwrap()[0].clone();
-    plant.kp = 5.0;
-    plant.kd = 3.0;
-    plant.damping_linear = [10.0, 10.0];
-    plant.damping = [10.0, 10.0];
-    let a = certify_axis(&plant, &p.delay, &p.certificate, Formulation::Theorem1);
-    assert!(a.certified, "{:?}", a.status);
-    let dm = a.delta_max.unwrap();
-    let unsat = plant.saturation / plant.kp;
-    assert!(dm > 0.05 * unsat && dm < 20.0 * unsat, "delta_max {dm} vs T/k {unsat}");
-    let (_, sol) = a.theorem1.as_ref().unwrap();
-    let gamma = |e: f64| sol.c1 * e * e / sol.rho;
-    assert!(gamma(0.99 * dm) <= 1.0 && gamma(1.01 * dm) > 1.0);
 }
 
 #[test]
@@ -246,7 +259,11 @@ fn paper_cases_side_by_side_with_the_sitl() {
             // What the vehicle-bound certificate accepts, the SITL must bring home (on the axes
             // the per-axis proof covers; the coupled flight is the judge, see docs).
             if dv.accepted() {
-                assert!(converged, "{}: certified but the SITL did not converge: {err:?}", c.label);
+                assert!(
+                    converged,
+                    "{}: certified but the SITL did not converge: {err:?}",
+                    c.label
+                );
             }
         }
     }

@@ -21,7 +21,12 @@ async fn goto_py_flies_the_sim() {
     };
     let script = tokio::process::Command::new(python())
         .arg(root().join("examples/goto.py"))
-        .args(["--connect", &format!("udpin:127.0.0.1:{port}"), "--timeout", "60"])
+        .args([
+            "--connect",
+            &format!("udpin:127.0.0.1:{port}"),
+            "--timeout",
+            "60",
+        ])
         .kill_on_drop(true)
         .output();
     let args = vec![

@@ -28,9 +28,16 @@ async fn guided_flight_over_a_pty_gcs_link() {
     let hb = gcs.wait_heartbeat().await;
     assert_eq!(hb.mavtype, MavType::MAV_TYPE_SUBMARINE);
     gcs.arm_guided().await;
-    gcs.target(MavFrame::MAV_FRAME_LOCAL_NED, 0x09F8, [-1.5, 0.5, 0.4], -0.3);
-    gcs.wait_text("Target accepted", Duration::from_secs(5)).await;
-    gcs.wait_position([-1.5, 0.5, 0.4], 0.05, Duration::from_secs(60)).await;
+    gcs.target(
+        MavFrame::MAV_FRAME_LOCAL_NED,
+        0x09F8,
+        [-1.5, 0.5, 0.4],
+        -0.3,
+    );
+    gcs.wait_text("Target accepted", Duration::from_secs(5))
+        .await;
+    gcs.wait_position([-1.5, 0.5, 0.4], 0.05, Duration::from_secs(60))
+        .await;
     // Garbage on the serial line does not break framing of what follows.
     gcs.send_raw(&[0xFD, 0x20, 0x00, 0x13, 0xFE, 0x07, 0xAA, 0x55, 0x00]);
     gcs.wait_heartbeat().await;

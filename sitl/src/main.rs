@@ -11,7 +11,9 @@ use rov_sitl::sim::{LogEvent, Nanos, VehicleSim};
 use rovbridge::contract;
 use rovbridge::link::{Link, LinkAddr};
 use rovbridge::model::VehicleModel;
-use rovbridge::params::{parse_directed_delay, parse_directed_probability, Directed, DelaySpec, Params};
+use rovbridge::params::{
+    parse_directed_delay, parse_directed_probability, DelaySpec, Directed, Params,
+};
 use std::io::Write;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -65,7 +67,9 @@ fn main() -> anyhow::Result<()> {
     params
         .link
         .apply_cli(args.link_seed, &args.link_delay, &args.link_loss);
-    params.validate().context("parameters after command-line overrides")?;
+    params
+        .validate()
+        .context("parameters after command-line overrides")?;
     if !(args.speedup > 0.0 && args.speedup.is_finite()) {
         anyhow::bail!("--speedup must be > 0");
     }

@@ -154,7 +154,8 @@ impl VehicleSim {
 
     fn push(&mut self, at: Nanos, e: Event) {
         self.slots.push(Some(e));
-        self.events.push(Reverse((at, self.seq, self.slots.len() - 1)));
+        self.events
+            .push(Reverse((at, self.seq, self.slots.len() - 1)));
         self.seq += 1;
     }
 

@@ -208,8 +208,7 @@ impl Certificate {
                             figure: f64::NAN,
                         };
                     };
-                    let gamma = (sol.c1 * st.error * st.error
-                        + sol.c2 * st.velocity * st.velocity)
+                    let gamma = (sol.c1 * st.error * st.error + sol.c2 * st.velocity * st.velocity)
                         / sol.rho;
                     if gamma > 1.0 {
                         return Decision::Refuse {

@@ -194,7 +194,14 @@ pub fn nonlinearities(d: &GlobalData, lay: Layout) -> Vec<(String, DMatrix<f64>,
 
 /// Builds `Psi(m, D, d_dot)` as an affine expression in the decision variables
 /// (the eps v^2 term included; the solver requires `-Psi >= PSI_MARGIN I`).
-pub fn psi_expr(d: &GlobalData, lay: Layout, vars: &GlobalVars, m: f64, dmp: f64, dd: f64) -> SymExpr {
+pub fn psi_expr(
+    d: &GlobalData,
+    lay: Layout,
+    vars: &GlobalVars,
+    m: f64,
+    dmp: f64,
+    dd: f64,
+) -> SymExpr {
     let n = lay.dim();
     let (k, al, d2) = (d.kp, d.kd, d.d2);
     let v = row(n, &[(Layout::V, 1.0)]);
@@ -240,7 +247,10 @@ pub fn psi_expr(d: &GlobalData, lay: Layout, vars: &GlobalVars, m: f64, dmp: f64
     add_quadratic(&mut e, &wd, &vars.q2, 1.0 - dd);
     add_quadratic(&mut e, &w2, &vars.q2, -1.0);
     // Descriptor: Sym(N g), g = -m a - D v - phi_d.
-    let g = row(n, &[(Layout::A, -m), (Layout::V, -dmp), (lay.phi_d(), -1.0)]);
+    let g = row(
+        n,
+        &[(Layout::A, -m), (Layout::V, -dmp), (lay.phi_d(), -1.0)],
+    );
     for (i, &ni) in vars.n.iter().enumerate() {
         let ei = row(n, &[(i, 1.0)]);
         e.add_var(ni, &sym_outer(&ei, &g));
@@ -263,11 +273,18 @@ pub fn build(d: &GlobalData) -> (Problem, GlobalVars) {
     let n = lay.dim();
     let mut p = Problem::default();
     let q_a = p.var("q_a");
-    let q: Vec<usize> = (0..d.betas.len()).map(|i| p.var(format!("q{}", i + 1))).collect();
+    let q: Vec<usize> = (0..d.betas.len())
+        .map(|i| p.var(format!("q{}", i + 1)))
+        .collect();
     let p0 = p.var("p0");
     let p1 = p.var("p1");
     let r = SymVar::new(&mut p, "R", 2);
-    let x = [p.var("X[0,0]"), p.var("X[0,1]"), p.var("X[1,0]"), p.var("X[1,1]")];
+    let x = [
+        p.var("X[0,0]"),
+        p.var("X[0,1]"),
+        p.var("X[1,0]"),
+        p.var("X[1,1]"),
+    ];
     let q3 = SymVar::new(&mut p, "Q3", 2);
     let q2 = SymVar::new(&mut p, "Q2", 2);
     let nvars: Vec<usize> = (0..n).map(|i| p.var(format!("N[{i}]"))).collect();
@@ -419,7 +436,9 @@ mod tests {
         let lay = Layout { nb: 1 };
         // A point in decision-variable space with every variable non-zero.
         let nv = vars.lambda.last().unwrap().1 + 1;
-        let xs: Vec<f64> = (0..nv).map(|i| 0.1 + 0.37 * ((i * 7 % 11) as f64) - 1.0).collect();
+        let xs: Vec<f64> = (0..nv)
+            .map(|i| 0.1 + 0.37 * ((i * 7 % 11) as f64) - 1.0)
+            .collect();
         let (m, dmp, dd) = (13.0, 5.0, 0.07);
         let psi = psi_expr(&d, lay, &vars, m, dmp, dd).eval(&xs);
         // A state.
@@ -430,13 +449,19 @@ mod tests {
         let (k, al, d2) = (d.kp, d.kd, d.d2);
         let val = |i: usize| xs[i];
         let rm = |s: &SymVar| {
-            [[val(s.at(0, 0)), val(s.at(0, 1))], [val(s.at(1, 0)), val(s.at(1, 1))]]
+            [
+                [val(s.at(0, 0)), val(s.at(0, 1))],
+                [val(s.at(1, 0)), val(s.at(1, 1))],
+            ]
         };
         let quad = |mm: [[f64; 2]; 2], u: [f64; 2]| {
             u[0] * mm[0][0] * u[0] + 2.0 * u[0] * mm[0][1] * u[1] + u[1] * mm[1][1] * u[1]
         };
         let (r, q3, q2) = (rm(&vars.r), rm(&vars.q3), rm(&vars.q2));
-        let x = [[val(vars.x[0]), val(vars.x[1])], [val(vars.x[2]), val(vars.x[3])]];
+        let x = [
+            [val(vars.x[0]), val(vars.x[1])],
+            [val(vars.x[2]), val(vars.x[3])],
+        ];
         let mut hand = val(vars.q_a) * phi * (k * v + al * a);
         hand += val(vars.q[0]) * psi1 * (k * v + 0.0 * a);
         hand += 2.0 * (val(vars.p0) + val(vars.p1) * m) * v * a;
@@ -453,10 +478,14 @@ mod tests {
         let w0 = [v, phi];
         let wd = [v - dv, phid];
         let w2 = [v - dv - dv2, phi2];
-        hand += quad(q3, w0) - (1.0 - dd) * quad(q3, wd) + (1.0 - dd) * quad(q2, wd)
-            - quad(q2, w2);
+        hand += quad(q3, w0) - (1.0 - dd) * quad(q3, wd) + (1.0 - dd) * quad(q2, wd) - quad(q2, w2);
         let g = -m * a - dmp * v - phid;
-        let nxi: f64 = vars.n.iter().zip(xi.iter()).map(|(&i, &s)| val(i) * s).sum();
+        let nxi: f64 = vars
+            .n
+            .iter()
+            .zip(xi.iter())
+            .map(|(&i, &s)| val(i) * s)
+            .sum();
         hand += 2.0 * nxi * g;
         // Slopes: (phi, alpha v), (psi1, 0), (phi_d, s_d), (phi_2, s_2).
         let s_d = -k * de + al * (v - dv);
@@ -468,7 +497,10 @@ mod tests {
             hand += val(var) * 2.0 * dob * (ds - dob);
         }
         hand += d.eps * v * v;
-        assert!((got - hand).abs() < 1e-9 * (1.0 + hand.abs()), "{got} vs {hand}");
+        assert!(
+            (got - hand).abs() < 1e-9 * (1.0 + hand.abs()),
+            "{got} vs {hand}"
+        );
     }
 
     #[test]

@@ -123,9 +123,7 @@ impl AxisStatus {
             SolverStatus::PrimalInfeasible
             | SolverStatus::DualInfeasible
             | SolverStatus::AlmostPrimalInfeasible
-            | SolverStatus::AlmostDualInfeasible => {
-                Self::Infeasible { solver_status: s }
-            }
+            | SolverStatus::AlmostDualInfeasible => Self::Infeasible { solver_status: s },
             _ => Self::SolverFailed { solver_status: s },
         }
     }
@@ -239,7 +237,9 @@ fn assemble(
         axes[..3]
             .iter()
             .filter_map(f)
-            .fold(None, |acc: Option<f64>, x| Some(acc.map_or(x, |a| a.min(x))))
+            .fold(None, |acc: Option<f64>, x| {
+                Some(acc.map_or(x, |a| a.min(x)))
+            })
     };
     let delta_max = min_over(&|a| a.delta_max);
     let velocity_bound = min_over(&|a| a.velocity_bound);
@@ -383,20 +383,20 @@ pub fn solve_global(data: &GlobalData) -> (AxisStatus, Option<GlobalSolution>, f
     )
 }
 
-/// Probe value of sigma = 1/rho at which the containment constraint is all but free.
-const SIGMA_PROBE: f64 = 1e8;
-
 /// Solves one axis's `theorem1` problem: a feasibility probe, then a search over
 /// sigma = 1/rho for the largest delta_max. Returns (status, solution, ms, solves).
 pub fn solve_theorem1(data: &Theorem1Data) -> (AxisStatus, Option<Theorem1Solution>, f64, usize) {
     let start = Instant::now();
     let mut solves = 0;
-    let mut attempt = |sigma: f64| -> Result<Theorem1Solution, AxisStatus> {
+    let mut attempt = |sigma: Option<f64>| -> Result<Theorem1Solution, AxisStatus> {
         solves += 1;
         let (problem, vars) = theorem1::build(data, sigma);
-        let out = problem.solve();
+        let mut out = problem.solve();
         if out.status != SolverStatus::Solved {
             return Err(AxisStatus::from_solver(out.status));
+        }
+        for (v, val) in theorem1::fixed_values(data, &vars) {
+            out.x[v] = val;
         }
         problem
             .recheck(&out.x)
@@ -405,57 +405,45 @@ pub fn solve_theorem1(data: &Theorem1Data) -> (AxisStatus, Option<Theorem1Soluti
                 min_eigenvalue: f.min_eigenvalue,
                 required: f.required,
             })?;
-        Ok(theorem1::extract(data, &vars, sigma, &out.x))
+        Ok(theorem1::extract(
+            data,
+            &vars,
+            sigma.unwrap_or(f64::INFINITY),
+            &out.x,
+        ))
     };
-    // Phi's feasibility does not depend on sigma except through H: probe with H all but free.
-    if let Err(status) = attempt(SIGMA_PROBE) {
+    // Phi's feasibility does not depend on sigma except through H: probe with H free.
+    if let Err(status) = attempt(None) {
         let ms = start.elapsed().as_secs_f64() * 1e3;
         return (status, None, ms, solves);
     }
-    // Coarse grid in log sigma, then golden-section refinement around the best point.
+    // With W = k and H_k = -k fixed, the containment needs T^2 sigma >= k + H_alpha^2 / kappa_min,
+    // and feasibility is monotone in sigma: bisect (in log sigma) for the smallest feasible
+    // sigma, i.e. the largest level rho = 1/sigma and delta_max = sqrt(rho / c1).
+    let floor = data.kp / (data.saturation * data.saturation);
     let mut best: Option<(f64, Theorem1Solution)> = None;
     let mut last_err = None;
-    let grid: Vec<f64> = (-5..=6).map(|i| 10f64.powi(i)).collect();
-    for &s in &grid {
-        match attempt(s) {
+    let mut hi = floor * 1.01;
+    for _ in 0..40 {
+        match attempt(Some(hi)) {
             Ok(sol) => {
-                if best.as_ref().is_none_or(|(_, b)| sol.delta_max > b.delta_max) {
-                    best = Some((s, sol));
-                }
+                best = Some((hi, sol));
+                break;
             }
             Err(e) => last_err = Some(e),
         }
+        hi *= 2.0;
     }
-    if let Some((s0, _)) = best.clone() {
-        let (mut lo, mut hi) = (s0.log10() - 1.0, s0.log10() + 1.0);
-        let g = (5f64.sqrt() - 1.0) / 2.0;
-        let mut eval = |ls: f64, best: &mut Option<(f64, Theorem1Solution)>| -> f64 {
-            match attempt(10f64.powf(ls)) {
+    if best.is_some() {
+        let mut lo = floor;
+        while hi / lo > 1.0 + 1e-3 {
+            let mid = (lo * hi).sqrt();
+            match attempt(Some(mid)) {
                 Ok(sol) => {
-                    let f = sol.delta_max;
-                    if best.as_ref().is_none_or(|(_, b)| f > b.delta_max) {
-                        *best = Some((10f64.powf(ls), sol));
-                    }
-                    f
+                    hi = mid;
+                    best = Some((mid, sol));
                 }
-                Err(_) => 0.0,
-            }
-        };
-        let (mut a, mut b) = (hi - g * (hi - lo), lo + g * (hi - lo));
-        let (mut fa, mut fb) = (eval(a, &mut best), eval(b, &mut best));
-        for _ in 0..8 {
-            if fa >= fb {
-                hi = b;
-                b = a;
-                fb = fa;
-                a = hi - g * (hi - lo);
-                fa = eval(a, &mut best);
-            } else {
-                lo = a;
-                a = b;
-                fa = fb;
-                b = lo + g * (hi - lo);
-                fb = eval(b, &mut best);
+                Err(_) => lo = mid,
             }
         }
     }
@@ -486,7 +474,7 @@ impl Certificate {
                 p.recheck(&sol.raw)
                     .map_err(|f| format!("{}: {} ({:.3e})", a.axis, f.block, f.min_eigenvalue))?;
             } else if let Some((data, sol)) = &a.theorem1 {
-                let (p, _) = theorem1::build(data, 1.0 / sol.rho);
+                let (p, _) = theorem1::build(data, Some(1.0 / sol.rho));
                 p.recheck(&sol.raw)
                     .map_err(|f| format!("{}: {} ({:.3e})", a.axis, f.block, f.min_eigenvalue))?;
             } else {
@@ -499,51 +487,5 @@ impl Certificate {
     /// The first axis that is not certified, with its reason.
     pub fn first_failure(&self) -> Option<(usize, &AxisCertificate)> {
         self.axes.iter().enumerate().find(|(_, a)| !a.certified)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn load(name: &str) -> Params {
-        Params::load(format!("{}/params/{name}", env!("CARGO_MANIFEST_DIR"))).unwrap()
-    }
-
-    #[test]
-    fn explore_bluerov2() {
-        let env0 = |n: &str| if std::env::var(n).is_ok() { 2 } else { 0 };
-        let p = load("bluerov2.toml");
-        for f in [Formulation::Global, Formulation::Theorem1].into_iter().take(env0("ALL")) {
-            let c = certify(&p, f).unwrap();
-            for a in &c.axes {
-                eprintln!(
-                    "{f} {}: {} {:?} dmax={:?} vb={:?} {:.1} ms ({} solves) plant m={:?} D={:?}",
-                    a.axis,
-                    a.certified,
-                    a.status,
-                    a.delta_max,
-                    a.velocity_bound,
-                    a.solve_ms,
-                    a.solves,
-                    a.plant.mass,
-                    a.plant.damping
-                );
-            }
-        }
-        let plants = axis_plants(&p).unwrap();
-        let env = |n: &str, d: f64| std::env::var(n).ok().and_then(|s| s.parse().ok()).unwrap_or(d);
-        let mut y = plants[env("AX", 3.0) as usize].clone();
-        y.kp = env("K", y.kp);
-        y.kd = env("A", y.kd);
-        y.mass = [env("M1", y.mass[0]), env("M2", y.mass[1])];
-        let vb = env("V", y.speed_bound.unwrap());
-        let y = y.with_speed(Some(vb));
-        let mut dl = p.delay;
-        dl.d2 = env("D2", dl.d2);
-        let mut cp = p.certificate.clone();
-        if std::env::var("BETAS").is_ok() { cp.virtual_slopes = vec![0.0, env("BETAS", 1.0)]; }
-        let c = certify_axis(&y, &dl, &cp, Formulation::Global);
-        eprintln!("yaw {y:?}: {:?} {:.1}ms", c.status, c.solve_ms);
     }
 }

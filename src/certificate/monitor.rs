@@ -134,7 +134,13 @@ impl AxisSim {
 }
 
 /// Evaluates the `global` functional V at sample `i` of a run (needs `d2` of history before i).
-pub fn global_functional(data: &GlobalData, sol: &GlobalSolution, mass: f64, run: &Run, i: usize) -> f64 {
+pub fn global_functional(
+    data: &GlobalData,
+    sol: &GlobalSolution,
+    mass: f64,
+    run: &Run,
+    i: usize,
+) -> f64 {
     let (k, al, t) = (data.kp, data.kd, data.saturation);
     let h = run.h;
     let n2 = (data.d2 / h).round() as usize;

@@ -143,7 +143,10 @@ impl CertificateParams {
                 if finite(&field, *hi)? < lo {
                     return Err(ParamsError::invalid(
                         field,
-                        format!("{} range must be [low, high], got [{lo}, {hi}]", AXIS_NAMES[i]),
+                        format!(
+                            "{} range must be [low, high], got [{lo}, {hi}]",
+                            AXIS_NAMES[i]
+                        ),
                     ));
                 }
             }

@@ -119,7 +119,13 @@ fn scalar(p: &mut Problem, name: &str) -> usize {
 
 /// `Phi(E, d, d_dot) + eps v^2` as an affine expression. `saturated` selects Lemma 1's vertex
 /// `E = 0` (the auxiliary feedback H) instead of `E = 1` (the PD law itself).
-pub fn phi_expr(dat: &Theorem1Data, vars: &Theorem1Vars, saturated: bool, d: f64, dd: f64) -> SymExpr {
+pub fn phi_expr(
+    dat: &Theorem1Data,
+    vars: &Theorem1Vars,
+    saturated: bool,
+    d: f64,
+    dd: f64,
+) -> SymExpr {
     let n = DIM;
     let d2 = dat.d[1];
     let v = row(n, &[(V, 1.0)]);
@@ -137,7 +143,10 @@ pub fn phi_expr(dat: &Theorem1Data, vars: &Theorem1Vars, saturated: bool, d: f64
     // V3' = (1 - d_dot) S e_d^2 - S e_2^2.
     let ed = row(n, &[(ED, 1.0)]);
     let e2 = row(n, &[(E2, 1.0)]);
-    e.add_var(vars.s, &(ed.transpose() * &ed * (1.0 - dd) - e2.transpose() * &e2));
+    e.add_var(
+        vars.s,
+        &(ed.transpose() * &ed * (1.0 - dd) - e2.transpose() * &e2),
+    );
     // V4' <= d2 R v^2 - (1/d2) rho^T Theta rho.
     e.add_var(vars.r, &(v.transpose() * &v * d2));
     let rho = [
@@ -154,20 +163,29 @@ pub fn phi_expr(dat: &Theorem1Data, vars: &Theorem1Vars, saturated: bool, d: f64
     e.add_var(vars.r, &(diag_r * (-1.0 / d2)));
     for i in 0..2 {
         for j in 0..2 {
-            e.add_var(vars.x[2 * i + j], &(sym_outer(&rho[i], &rho[2 + j]) * (-1.0 / d2)));
+            e.add_var(
+                vars.x[2 * i + j],
+                &(sym_outer(&rho[i], &rho[2 + j]) * (-1.0 / d2)),
+            );
         }
     }
     // V5' = 2 d U nu1 (e - (1 - d_dot) e_d) + 2 (d2 - d) Z nu2 ((1 - d_dot) e_d - e_2).
     let nu1 = row(n, &[(NU1, 1.0)]);
     let nu2 = row(n, &[(NU2, 1.0)]);
-    e.add_var(vars.u, &(sym_outer(&nu1, &row(n, &[(E, 1.0), (ED, -(1.0 - dd))])) * d));
+    e.add_var(
+        vars.u,
+        &(sym_outer(&nu1, &row(n, &[(E, 1.0), (ED, -(1.0 - dd))])) * d),
+    );
     e.add_var(
         vars.z,
         &(sym_outer(&nu2, &row(n, &[(ED, 1.0 - dd), (E2, -1.0)])) * (d2 - d)),
     );
     // V6' = L v^2 - (1 - d_dot) L v_d^2.
     let vd = row(n, &[(VD, 1.0)]);
-    e.add_var(vars.l, &(v.transpose() * &v - vd.transpose() * &vd * (1.0 - dd)));
+    e.add_var(
+        vars.l,
+        &(v.transpose() * &v - vd.transpose() * &vd * (1.0 - dd)),
+    );
     e.add_const(&(v.transpose() * &v * dat.eps));
     e
 }
@@ -183,9 +201,9 @@ pub fn null_direction() -> DMatrix<f64> {
     u
 }
 
-/// Assembles the problem for one axis at a fixed `sigma = 1/rho`, minimising c1 (plus a small
-/// weight on c2). Returns the problem, its variables and the objective's c1 weights.
-pub fn build(dat: &Theorem1Data, sigma: f64) -> (Problem, Theorem1Vars) {
+/// Assembles the feasibility problem for one axis at a fixed `sigma = 1/rho`. With `sigma` None the containment constraint is left out and the problem is a
+/// pure feasibility test of `Phi` (H free), which larger sigma only approaches.
+pub fn build(dat: &Theorem1Data, sigma: Option<f64>) -> (Problem, Theorem1Vars) {
     let mut p = Problem::default();
     let vars = Theorem1Vars {
         w: scalar(&mut p, "W"),
@@ -194,11 +212,29 @@ pub fn build(dat: &Theorem1Data, sigma: f64) -> (Problem, Theorem1Vars) {
         u: scalar(&mut p, "U"),
         z: scalar(&mut p, "Z"),
         l: scalar(&mut p, "L"),
-        x: [p.var("X[0,0]"), p.var("X[0,1]"), p.var("X[1,0]"), p.var("X[1,1]")],
+        x: [
+            p.var("X[0,0]"),
+            p.var("X[0,1]"),
+            p.var("X[1,0]"),
+            p.var("X[1,1]"),
+        ],
         h: [p.var("H_k"), p.var("H_alpha")],
     };
+    // Structural eliminations (docs/certificate.md, findings 2 and 3): along the constant-error
+    // direction u, Phi's quadratic form is -d_dot (S + 2 d U - 2 (d2 - d) Z) c^2, and -Phi >= 0
+    // needs -Phi u = 0 wherever that form vanishes, which forces W = k (E = 1) and
+    // H_k = -W (E = 0) when d_dot = 0 is in [mu1, mu2], and S = U = Z = 0 when mu1 < 0 < mu2.
+    // Left implicit they remove the interior of the feasible set and the interior-point solver
+    // stalls; they are stated as equalities (exact when d_dot = 0 is allowed, a restriction
+    // otherwise) and snapped to exactly these values before the re-check.
+    let fixed = fixed_values(dat, &vars);
+    for &(v, val) in &fixed {
+        p.equalities.push((vec![(v, 1.0)], val));
+    }
     for v in [vars.w, vars.s, vars.r, vars.u, vars.z, vars.l] {
-        p.nonneg(v, 1e-9);
+        if !fixed.iter().any(|f| f.0 == v) {
+            p.nonneg(v, 1e-9);
+        }
     }
     // Theta_bar = [[R~, X], [X^T, R~]] >= 0 with R~ = diag(R, 3R).
     let mut theta = SymExpr::zeros(4);
@@ -218,21 +254,23 @@ pub fn build(dat: &Theorem1Data, sigma: f64) -> (Problem, Theorem1Vars) {
     }
     p.psd("Theta_bar >= 0", theta, 1e-9);
     // Containment: [[W, 0, H_k], [0, kappa_min, H_alpha], [H_k, H_alpha, T^2 sigma]] >= 0.
-    let mut c = SymExpr::zeros(3);
-    let mut u = DMatrix::zeros(3, 3);
-    u[(0, 0)] = 1.0;
-    c.add_var(vars.w, &u);
-    let mut k0 = DMatrix::zeros(3, 3);
-    k0[(1, 1)] = dat.kappa[0];
-    k0[(2, 2)] = dat.saturation * dat.saturation * sigma;
-    c.add_const(&k0);
-    for (i, &h) in vars.h.iter().enumerate() {
+    if let Some(sigma) = sigma {
+        let mut c = SymExpr::zeros(3);
         let mut u = DMatrix::zeros(3, 3);
-        u[(i, 2)] = 1.0;
-        u[(2, i)] = 1.0;
-        c.add_var(h, &u);
+        u[(0, 0)] = 1.0;
+        c.add_var(vars.w, &u);
+        let mut k0 = DMatrix::zeros(3, 3);
+        k0[(1, 1)] = dat.kappa[0];
+        k0[(2, 2)] = dat.saturation * dat.saturation * sigma;
+        c.add_const(&k0);
+        for (i, &h) in vars.h.iter().enumerate() {
+            let mut u = DMatrix::zeros(3, 3);
+            u[(i, 2)] = 1.0;
+            u[(2, i)] = 1.0;
+            c.add_var(h, &u);
+        }
+        p.psd("ellipsoid inside L(H)", c, 1e-9);
     }
-    p.psd("ellipsoid inside L(H)", c, 1e-9);
     // Phi + eps v^2 <= 0 at both saturation vertices and the four (d, d_dot) vertices.
     let un = null_direction();
     let margin = (DMatrix::identity(DIM, DIM) - &un * un.transpose()) * 1e-7;
@@ -249,17 +287,18 @@ pub fn build(dat: &Theorem1Data, sigma: f64) -> (Problem, Theorem1Vars) {
             }
         }
     }
-    let [d1, d2] = dat.d;
-    let (c1w, c2w) = coefficient_weights(d1, d2);
-    p.objective = vec![
-        (vars.w, c1w[0]),
-        (vars.s, c1w[1]),
-        (vars.u, c1w[2]),
-        (vars.z, c1w[3]),
-        (vars.r, 1e-3 * c2w[0]),
-        (vars.l, 1e-3 * c2w[1]),
-    ];
+    // A feasibility problem: with W and H_k fixed, c1 is k plus the small S, U, Z terms, and an
+    // objective pushing S, U, Z to 0 drives the solver onto a face with no interior.
     (p, vars)
+}
+
+/// The variables fixed by the structural eliminations, with their values.
+pub fn fixed_values(dat: &Theorem1Data, vars: &Theorem1Vars) -> Vec<(usize, f64)> {
+    let mut f = vec![(vars.w, dat.kp), (vars.h[0], -dat.kp)];
+    if dat.mu[0] < 0.0 && dat.mu[1] > 0.0 {
+        f.extend([(vars.s, 0.0), (vars.u, 0.0), (vars.z, 0.0)]);
+    }
+    f
 }
 
 /// Weights of c1 = W + (d2-d1) S + d2^2 U + (d2-d1)^2 Z and of c2's R and L terms
@@ -274,7 +313,9 @@ pub fn coefficient_weights(d1: f64, d2: f64) -> ([f64; 4], [f64; 2]) {
 /// Reads the variables and the Gamma coefficients out of a solver vector.
 pub fn extract(dat: &Theorem1Data, vars: &Theorem1Vars, sigma: f64, x: &[f64]) -> Theorem1Solution {
     let (c1w, c2w) = coefficient_weights(dat.d[0], dat.d[1]);
-    let (w, s, r, u, z, l) = (x[vars.w], x[vars.s], x[vars.r], x[vars.u], x[vars.z], x[vars.l]);
+    let (w, s, r, u, z, l) = (
+        x[vars.w], x[vars.s], x[vars.r], x[vars.u], x[vars.z], x[vars.l],
+    );
     let c1 = c1w[0] * w + c1w[1] * s + c1w[2] * u + c1w[3] * z;
     let c2 = dat.kappa[1] + c2w[0] * r + c2w[1] * l;
     let rho = 1.0 / sigma;
@@ -298,7 +339,14 @@ pub fn extract(dat: &Theorem1Data, vars: &Theorem1Vars, sigma: f64, x: &[f64]) -
 /// Builds the quadratic form of `Phi` by hand (for tests): `xi^T Phi xi` at given values.
 #[cfg(test)]
 #[allow(clippy::too_many_arguments)]
-fn phi_by_hand(dat: &Theorem1Data, sol: &[f64; 14], saturated: bool, d: f64, dd: f64, xi: &[f64; 7]) -> f64 {
+fn phi_by_hand(
+    dat: &Theorem1Data,
+    sol: &[f64; 14],
+    saturated: bool,
+    d: f64,
+    dd: f64,
+    xi: &[f64; 7],
+) -> f64 {
     let [w, s, r, u, z, l, x00, x01, x10, x11, hk, ha, _, _] = *sol;
     let [v, e, vd, e2, ed, nu1, nu2] = *xi;
     let d2 = dat.d[1];
@@ -324,7 +372,8 @@ fn phi_by_hand(dat: &Theorem1Data, sol: &[f64; 14], saturated: bool, d: f64, dd:
         }
     }
     f += d2 * r * v * v - q / d2;
-    f += 2.0 * d * u * nu1 * (e - (1.0 - dd) * ed) + 2.0 * (d2 - d) * z * nu2 * ((1.0 - dd) * ed - e2);
+    f += 2.0 * d * u * nu1 * (e - (1.0 - dd) * ed)
+        + 2.0 * (d2 - d) * z * nu2 * ((1.0 - dd) * ed - e2);
     f += l * v * v - (1.0 - dd) * l * vd * vd;
     f + dat.eps * v * v
 }
@@ -345,8 +394,10 @@ mod tests {
             lambda_a: 0.5,
             eps: 1e-3,
         };
-        let (_, vars) = build(&dat, 1.0);
-        let sol = [0.7, 0.3, 1.1, 0.2, 0.4, 0.9, 0.05, -0.3, 0.12, 0.6, -2.0, 0.8, 0.0, 0.0];
+        let (_, vars) = build(&dat, Some(1.0));
+        let sol = [
+            0.7, 0.3, 1.1, 0.2, 0.4, 0.9, 0.05, -0.3, 0.12, 0.6, -2.0, 0.8, 0.0, 0.0,
+        ];
         let xi = [0.3, -0.7, 0.25, 0.4, -0.1, 0.6, -0.35];
         let xiv = nalgebra::DVector::from_row_slice(&xi);
         for saturated in [false, true] {
@@ -354,7 +405,10 @@ mod tests {
                 let phi = phi_expr(&dat, &vars, saturated, d, dd).eval(&sol);
                 let got = (xiv.transpose() * &phi * &xiv)[(0, 0)];
                 let hand = phi_by_hand(&dat, &sol, saturated, d, dd, &xi);
-                assert!((got - hand).abs() < 1e-10, "{saturated} {d} {dd}: {got} vs {hand}");
+                assert!(
+                    (got - hand).abs() < 1e-10,
+                    "{saturated} {d} {dd}: {got} vs {hand}"
+                );
             }
         }
     }
@@ -371,8 +425,10 @@ mod tests {
             lambda_a: 4.0,
             eps: 0.0,
         };
-        let (_, vars) = build(&dat, 1.0);
-        let sol = [0.7, 0.3, 1.1, 0.2, 0.4, 0.9, 0.05, -0.3, 0.12, 0.6, -2.0, 0.8, 0.0, 0.0];
+        let (_, vars) = build(&dat, Some(1.0));
+        let sol = [
+            0.7, 0.3, 1.1, 0.2, 0.4, 0.9, 0.05, -0.3, 0.12, 0.6, -2.0, 0.8, 0.0, 0.0,
+        ];
         let u = null_direction();
         let phi = phi_expr(&dat, &vars, true, 0.03, 0.0).eval(&sol);
         assert!((u.transpose() * phi * &u)[(0, 0)].abs() < 1e-12);

@@ -153,10 +153,16 @@ impl DelayMonitor {
         }
         if let Some(r) = self.rate {
             if r > b.mu2 {
-                return Some(Violation::RateAboveMu2 { rate: r, mu2: b.mu2 });
+                return Some(Violation::RateAboveMu2 {
+                    rate: r,
+                    mu2: b.mu2,
+                });
             }
             if r < b.mu1 {
-                return Some(Violation::RateBelowMu1 { rate: r, mu1: b.mu1 });
+                return Some(Violation::RateBelowMu1 {
+                    rate: r,
+                    mu1: b.mu1,
+                });
             }
         }
         None
@@ -235,6 +241,9 @@ mod tests {
             let t = k as f64 * 0.02;
             m.observe(&echo(t, 0.01 + 0.15 * t));
         }
-        assert!(matches!(m.violation(), Some(Violation::RateAboveMu2 { .. })));
+        assert!(matches!(
+            m.violation(),
+            Some(Violation::RateAboveMu2 { .. })
+        ));
     }
 }

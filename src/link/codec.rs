@@ -3,9 +3,9 @@
 
 use super::Inbound;
 use mavlink::dialects::common::MavMessage;
-use mavlink::{MAVLinkMessageRaw, MAVLinkV2MessageRaw, MavHeader, MavlinkReader, Message as _};
 use mavlink::error::MessageReadError;
 use mavlink::SigningData;
+use mavlink::{MAVLinkMessageRaw, MAVLinkV2MessageRaw, MavHeader, MavlinkReader, Message as _};
 use std::sync::Arc;
 
 /// Builds outgoing MAVLink 2 frames for one sender (system and component id) on one link.

@@ -38,7 +38,9 @@ pub enum LinkAddr {
 #[derive(Debug, thiserror::Error)]
 pub enum LinkError {
     /// The address string is not in the grammar.
-    #[error("bad link address `{0}`: expected udpin:HOST:PORT, udpout:HOST:PORT or serial:PORT:BAUD")]
+    #[error(
+        "bad link address `{0}`: expected udpin:HOST:PORT, udpout:HOST:PORT or serial:PORT:BAUD"
+    )]
     BadAddress(String),
     /// Opening or using the link failed.
     #[error("link {addr}: {source}")]

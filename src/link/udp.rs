@@ -34,7 +34,10 @@ impl UdpTx {
         if any {
             Ok(())
         } else {
-            Err(std::io::Error::new(std::io::ErrorKind::NotConnected, "no peer yet"))
+            Err(std::io::Error::new(
+                std::io::ErrorKind::NotConnected,
+                "no peer yet",
+            ))
         }
     }
 }
@@ -72,8 +75,14 @@ impl UdpRx {
             self.note_peer(from);
             let before = (self.decoder.bytes_dropped, self.decoder.parse_errors);
             let frames = self.decoder.decode_all(&self.buf[..n]);
-            LinkStats::add(&self.stats.bytes_dropped, self.decoder.bytes_dropped - before.0);
-            LinkStats::add(&self.stats.parse_errors, self.decoder.parse_errors - before.1);
+            LinkStats::add(
+                &self.stats.bytes_dropped,
+                self.decoder.bytes_dropped - before.0,
+            );
+            LinkStats::add(
+                &self.stats.parse_errors,
+                self.decoder.parse_errors - before.1,
+            );
             self.queue.extend(frames.into_iter().map(|d| d.inbound));
         }
     }
@@ -90,10 +99,12 @@ impl UdpRx {
 }
 
 pub(super) async fn open_in(addr: SocketAddr) -> Result<Link, LinkError> {
-    let socket = UdpSocket::bind(addr).await.map_err(|source| LinkError::Io {
-        addr: format!("udpin:{addr}"),
-        source,
-    })?;
+    let socket = UdpSocket::bind(addr)
+        .await
+        .map_err(|source| LinkError::Io {
+            addr: format!("udpin:{addr}"),
+            source,
+        })?;
     Ok(from_socket(socket, None))
 }
 
@@ -105,10 +116,12 @@ pub(super) async fn open_out(peer: SocketAddr) -> Result<Link, LinkError> {
     } else {
         (std::net::Ipv6Addr::UNSPECIFIED, 0).into()
     };
-    let socket = UdpSocket::bind(local).await.map_err(|source| LinkError::Io {
-        addr: format!("udpout:{peer}"),
-        source,
-    })?;
+    let socket = UdpSocket::bind(local)
+        .await
+        .map_err(|source| LinkError::Io {
+            addr: format!("udpout:{peer}"),
+            source,
+        })?;
     Ok(from_socket(socket, Some(peer)))
 }
 

@@ -27,7 +27,9 @@ impl Vehicle {
         }
         let args = CommandArgs {
             command: c.command,
-            params: [c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7],
+            params: [
+                c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
+            ],
         };
         self.run_command(header, args);
     }
@@ -38,7 +40,9 @@ impl Vehicle {
         }
         let args = CommandArgs {
             command: c.command,
-            params: [c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z],
+            params: [
+                c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z,
+            ],
         };
         self.run_command(header, args);
     }
@@ -61,10 +65,12 @@ impl Vehicle {
         let p = a.params;
         match a.command {
             MAV_CMD_COMPONENT_ARM_DISARM => {
-                let arm = match p[0] {
-                    x if x == 1.0 => true,
-                    x if x == 0.0 => false,
-                    _ => return MavResult::MAV_RESULT_DENIED,
+                let arm = if p[0] == 1.0 {
+                    true
+                } else if p[0] == 0.0 {
+                    false
+                } else {
+                    return MavResult::MAV_RESULT_DENIED;
                 };
                 let _ = p[1] == FORCE_ARM; // forcing skips no check here: there are none to skip
                 match self.set_armed(arm) {
@@ -86,10 +92,12 @@ impl Vehicle {
                     return MavResult::MAV_RESULT_DENIED;
                 }
                 let id = p[0] as u32;
-                let hz = match p[1] {
-                    x if x < 0.0 => 0.0,
-                    x if x == 0.0 => return MavResult::MAV_RESULT_ACCEPTED,
-                    us => 1e6 / f64::from(us),
+                let hz = if p[1] < 0.0 {
+                    0.0
+                } else if p[1] == 0.0 {
+                    return MavResult::MAV_RESULT_ACCEPTED;
+                } else {
+                    1e6 / f64::from(p[1])
                 };
                 if !self.streams_message(id) {
                     return MavResult::MAV_RESULT_DENIED;
@@ -165,7 +173,10 @@ fn autopilot_version() -> MavMessage {
         .map(|x| x.parse::<u32>().unwrap_or(0))
         .collect::<Vec<_>>();
     // ArduPilot packs major.minor.patch.type into one u32; type 255 = official release.
-    let sw = (v[0] << 24) | (v.get(1).copied().unwrap_or(0) << 16) | (v.get(2).copied().unwrap_or(0) << 8) | 255;
+    let sw = (v[0] << 24)
+        | (v.get(1).copied().unwrap_or(0) << 16)
+        | (v.get(2).copied().unwrap_or(0) << 8)
+        | 255;
     MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
         capabilities: caps,
         flight_sw_version: sw,

@@ -22,7 +22,11 @@ impl CertificateGate {
         let formulation = params.certificate.formulation;
         let certificate = match load_or_solve(params, formulation, dir) {
             Ok((cert, outcome)) => {
-                tracing::info!(?outcome, certified = cert.certified, "certificate: {formulation}");
+                tracing::info!(
+                    ?outcome,
+                    certified = cert.certified,
+                    "certificate: {formulation}"
+                );
                 if cert.certified {
                     Ok(cert)
                 } else {

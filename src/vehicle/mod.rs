@@ -112,7 +112,10 @@ pub struct Vehicle {
 
 impl Vehicle {
     /// A disarmed vehicle in MANUAL, with the streams of `params.streams`.
-    pub fn new(params: Params, gate: Box<dyn TargetGate>) -> Result<Self, crate::params::ParamsError> {
+    pub fn new(
+        params: Params,
+        gate: Box<dyn TargetGate>,
+    ) -> Result<Self, crate::params::ParamsError> {
         let model = VehicleModel::new(&params)?;
         let law = PdLaw::new(&params, model);
         let delay = DelayMonitor::new(params.delay, 1.0);
@@ -291,17 +294,13 @@ impl Vehicle {
     pub fn handle_gcs(&mut self, now: Duration, header: &MavHeader, msg: &MavMessage) {
         self.now = self.now.max(now);
         match msg {
-            MavMessage::HEARTBEAT(h) => {
-                if h.mavtype == MavType::MAV_TYPE_GCS {
-                    self.gcs_heartbeat = Some((header.system_id as u8, self.now));
-                }
+            MavMessage::HEARTBEAT(h) if h.mavtype == MavType::MAV_TYPE_GCS => {
+                self.gcs_heartbeat = Some((header.system_id as u8, self.now));
             }
             MavMessage::COMMAND_LONG(c) => self.handle_command_long(header, c),
             MavMessage::COMMAND_INT(c) => self.handle_command_int(header, c),
-            MavMessage::SET_MODE(m) => {
-                if m.target_system == SYSTEM_ID {
-                    let _ = self.set_mode_number(m.custom_mode);
-                }
+            MavMessage::SET_MODE(m) if m.target_system == SYSTEM_ID => {
+                let _ = self.set_mode_number(m.custom_mode);
             }
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(m) => self.handle_local_target(m),
             MavMessage::TIMESYNC(t) if t.tc1 == 0 => self.answer_timesync(Dest::Gcs, t),
@@ -359,7 +358,10 @@ impl Vehicle {
 
     fn refuse_target(&mut self, reason: &str) {
         self.counters.targets_refused += 1;
-        self.say(MavSeverity::MAV_SEVERITY_WARNING, &format!("Target refused: {reason}"));
+        self.say(
+            MavSeverity::MAV_SEVERITY_WARNING,
+            &format!("Target refused: {reason}"),
+        );
     }
 
     // ---------------------------------------------------------------- modes and arming
@@ -417,7 +419,10 @@ impl Vehicle {
             self.target = None;
         }
         self.mode = mode;
-        self.say(MavSeverity::MAV_SEVERITY_INFO, &format!("Mode {}", mode.name()));
+        self.say(
+            MavSeverity::MAV_SEVERITY_INFO,
+            &format!("Mode {}", mode.name()),
+        );
         Ok(())
     }
 
@@ -631,11 +636,17 @@ impl Vehicle {
             self.plant_fs.active = true;
             self.say(
                 MavSeverity::MAV_SEVERITY_CRITICAL,
-                &format!("Failsafe: plant link lost (no state for {:.1}s)", fs.plant_timeout),
+                &format!(
+                    "Failsafe: plant link lost (no state for {:.1}s)",
+                    fs.plant_timeout
+                ),
             );
         } else if !plant_lost && self.plant_fs.active && self.latest.is_some() {
             self.plant_fs.active = false;
-            self.say(MavSeverity::MAV_SEVERITY_INFO, "Failsafe cleared: plant link back");
+            self.say(
+                MavSeverity::MAV_SEVERITY_INFO,
+                "Failsafe cleared: plant link back",
+            );
         }
         // Delay bounds.
         let violation = self.delay.violation();
@@ -645,7 +656,10 @@ impl Vehicle {
             if !self.delay_fs.active {
                 self.delay_fs.active = true;
                 self.delay_reason = Some(v.to_string());
-                self.say(MavSeverity::MAV_SEVERITY_CRITICAL, &format!("Failsafe: {v}"));
+                self.say(
+                    MavSeverity::MAV_SEVERITY_CRITICAL,
+                    &format!("Failsafe: {v}"),
+                );
             }
             if !self.delay_fs.acted && now.saturating_sub(since).as_secs_f64() >= fs.delay_grace {
                 self.delay_fs.acted = true;
@@ -657,7 +671,10 @@ impl Vehicle {
             if now.saturating_sub(ok).as_secs_f64() >= fs.delay_clear {
                 self.delay_fs = Failsafe::default();
                 self.delay_reason = None;
-                self.say(MavSeverity::MAV_SEVERITY_INFO, "Failsafe cleared: delay within bounds");
+                self.say(
+                    MavSeverity::MAV_SEVERITY_INFO,
+                    "Failsafe cleared: delay within bounds",
+                );
             }
         }
         // Ground-station heartbeat (only after one was seen).
@@ -674,7 +691,10 @@ impl Vehicle {
                 }
             } else if !lost && self.gcs_fs.active {
                 self.gcs_fs = Failsafe::default();
-                self.say(MavSeverity::MAV_SEVERITY_INFO, "Failsafe cleared: GCS heartbeat back");
+                self.say(
+                    MavSeverity::MAV_SEVERITY_INFO,
+                    "Failsafe cleared: GCS heartbeat back",
+                );
             }
         }
     }
@@ -690,7 +710,11 @@ impl Vehicle {
             FailsafeAction::Hold => {
                 let hold = self.target.or_else(|| {
                     self.latest.map(|l| Target {
-                        position: nalgebra::Vector3::new(l.sample.eta[0], l.sample.eta[1], l.sample.eta[2]),
+                        position: nalgebra::Vector3::new(
+                            l.sample.eta[0],
+                            l.sample.eta[1],
+                            l.sample.eta[2],
+                        ),
                         yaw: l.sample.eta[5],
                     })
                 });

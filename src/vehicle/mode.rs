@@ -82,14 +82,18 @@ impl Mode {
 
     /// Whether the PD law drives the thrusters in this mode.
     pub fn is_position_controlled(self) -> bool {
-        matches!(self, Self::Guided | Self::PosHold | Self::Surface | Self::Auto)
+        matches!(
+            self,
+            Self::Guided | Self::PosHold | Self::Surface | Self::Auto
+        )
     }
 
     /// HEARTBEAT base_mode bits for this mode (ArduPilot sets CUSTOM_MODE_ENABLED always).
     pub fn base_mode(self, armed: bool) -> MavModeFlag {
         let mut f = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
         if self.is_position_controlled() {
-            f |= MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED | MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED;
+            f |= MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED
+                | MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED;
         }
         if self == Self::Auto {
             f |= MavModeFlag::MAV_MODE_FLAG_AUTO_ENABLED;

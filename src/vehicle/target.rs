@@ -7,7 +7,9 @@
 
 use crate::control::Target;
 use crate::model::wrap_angle;
-use mavlink::dialects::common::{MavFrame, PositionTargetTypemask, SET_POSITION_TARGET_LOCAL_NED_DATA};
+use mavlink::dialects::common::{
+    MavFrame, PositionTargetTypemask, SET_POSITION_TARGET_LOCAL_NED_DATA,
+};
 use nalgebra::{Vector3, Vector6};
 
 /// Bits that must all be set: velocity, acceleration and force targets are not flown.
@@ -48,7 +50,10 @@ pub fn local_target(
         ));
     }
     if mask.contains(T::POSITION_TARGET_TYPEMASK_FORCE_SET) {
-        return Err(format!("type_mask 0x{:04X}: force targets unsupported", mask.bits()));
+        return Err(format!(
+            "type_mask 0x{:04X}: force targets unsupported",
+            mask.bits()
+        ));
     }
     let use_yaw = !mask.contains(T::POSITION_TARGET_TYPEMASK_YAW_IGNORE);
     let rate_used = !mask.contains(T::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE);
@@ -70,7 +75,9 @@ pub fn local_target(
     );
     let body = matches!(
         frame,
-        MavFrame::MAV_FRAME_BODY_NED | MavFrame::MAV_FRAME_BODY_OFFSET_NED | MavFrame::MAV_FRAME_BODY_FRD
+        MavFrame::MAV_FRAME_BODY_NED
+            | MavFrame::MAV_FRAME_BODY_OFFSET_NED
+            | MavFrame::MAV_FRAME_BODY_FRD
     );
     if !offset && frame != MavFrame::MAV_FRAME_LOCAL_NED {
         return Err(format!("frame {frame:?} unsupported"));
@@ -105,7 +112,14 @@ pub fn local_target(
 mod tests {
     use super::*;
 
-    fn msg(frame: MavFrame, mask: u16, x: f32, y: f32, z: f32, yaw: f32) -> SET_POSITION_TARGET_LOCAL_NED_DATA {
+    fn msg(
+        frame: MavFrame,
+        mask: u16,
+        x: f32,
+        y: f32,
+        z: f32,
+        yaw: f32,
+    ) -> SET_POSITION_TARGET_LOCAL_NED_DATA {
         SET_POSITION_TARGET_LOCAL_NED_DATA {
             x,
             y,
@@ -121,16 +135,24 @@ mod tests {
 
     #[test]
     fn local_ned_position_and_yaw() {
-        let t = local_target(&msg(MavFrame::MAV_FRAME_LOCAL_NED, 0x9F8, 1.0, 2.0, 3.0, 0.5), None, 0.0)
-            .unwrap();
+        let t = local_target(
+            &msg(MavFrame::MAV_FRAME_LOCAL_NED, 0x9F8, 1.0, 2.0, 3.0, 0.5),
+            None,
+            0.0,
+        )
+        .unwrap();
         assert_eq!(t.position, Vector3::new(1.0, 2.0, 3.0));
         assert!((t.yaw - 0.5).abs() < 1e-6);
     }
 
     #[test]
     fn yaw_ignored_keeps_default() {
-        let t = local_target(&msg(MavFrame::MAV_FRAME_LOCAL_NED, 0xDF8, 1.0, 2.0, 3.0, 9.0), None, 0.25)
-            .unwrap();
+        let t = local_target(
+            &msg(MavFrame::MAV_FRAME_LOCAL_NED, 0xDF8, 1.0, 2.0, 3.0, 9.0),
+            None,
+            0.25,
+        )
+        .unwrap();
         assert_eq!(t.yaw, 0.25);
     }
 
@@ -140,7 +162,14 @@ mod tests {
         eta[0] = 10.0;
         eta[5] = std::f64::consts::FRAC_PI_2;
         let t = local_target(
-            &msg(MavFrame::MAV_FRAME_BODY_OFFSET_NED, 0xDF8, 2.0, 0.0, 1.0, 0.0),
+            &msg(
+                MavFrame::MAV_FRAME_BODY_OFFSET_NED,
+                0xDF8,
+                2.0,
+                0.0,
+                1.0,
+                0.0,
+            ),
             Some(&eta),
             0.0,
         )
@@ -153,7 +182,14 @@ mod tests {
         let mut eta = Vector6::zeros();
         eta[2] = 2.0;
         let t = local_target(
-            &msg(MavFrame::MAV_FRAME_LOCAL_OFFSET_NED, 0xFFF8, 0.0, 0.0, -1.0, 0.0),
+            &msg(
+                MavFrame::MAV_FRAME_LOCAL_OFFSET_NED,
+                0xFFF8,
+                0.0,
+                0.0,
+                -1.0,
+                0.0,
+            ),
             Some(&eta),
             0.0,
         )
@@ -163,13 +199,36 @@ mod tests {
 
     #[test]
     fn refusals_say_why() {
-        let nan = local_target(&msg(MavFrame::MAV_FRAME_LOCAL_NED, 0xDF8, f32::NAN, 0.0, 0.0, 0.0), None, 0.0);
+        let nan = local_target(
+            &msg(
+                MavFrame::MAV_FRAME_LOCAL_NED,
+                0xDF8,
+                f32::NAN,
+                0.0,
+                0.0,
+                0.0,
+            ),
+            None,
+            0.0,
+        );
         assert!(nan.unwrap_err().contains("NaN"));
-        let frame = local_target(&msg(MavFrame::MAV_FRAME_GLOBAL, 0xDF8, 0.0, 0.0, 0.0, 0.0), None, 0.0);
+        let frame = local_target(
+            &msg(MavFrame::MAV_FRAME_GLOBAL, 0xDF8, 0.0, 0.0, 0.0, 0.0),
+            None,
+            0.0,
+        );
         assert!(frame.unwrap_err().contains("unsupported"));
-        let partial = local_target(&msg(MavFrame::MAV_FRAME_LOCAL_NED, 0x0DFC, 0.0, 0.0, 0.0, 0.0), None, 0.0);
+        let partial = local_target(
+            &msg(MavFrame::MAV_FRAME_LOCAL_NED, 0x0DFC, 0.0, 0.0, 0.0, 0.0),
+            None,
+            0.0,
+        );
         assert!(partial.unwrap_err().contains("x, y and z"));
-        let vel = local_target(&msg(MavFrame::MAV_FRAME_LOCAL_NED, 0x0DC0, 0.0, 0.0, 0.0, 0.0), None, 0.0);
+        let vel = local_target(
+            &msg(MavFrame::MAV_FRAME_LOCAL_NED, 0x0DC0, 0.0, 0.0, 0.0, 0.0),
+            None,
+            0.0,
+        );
         assert!(vel.unwrap_err().contains("velocity"));
     }
 }

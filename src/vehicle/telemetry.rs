@@ -35,7 +35,8 @@ impl Scheduler {
         if hz <= 0.0 || !hz.is_finite() {
             self.streams.remove(&id);
         } else {
-            self.streams.insert(id, (Duration::from_secs_f64(1.0 / hz), now));
+            self.streams
+                .insert(id, (Duration::from_secs_f64(1.0 / hz), now));
         }
     }
 

@@ -192,10 +192,18 @@ impl Gcs {
             matches!(m, MavMessage::LOCAL_POSITION_NED(_)).then_some(())
         })
         .await;
-        let r = self.command(MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0]).await;
+        let r = self
+            .command(
+                MavCmd::MAV_CMD_DO_SET_MODE,
+                [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            )
+            .await;
         assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED, "GUIDED");
         let r = self
-            .command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+            .command(
+                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            )
             .await;
         assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED, "arm");
     }
@@ -219,30 +227,46 @@ impl Gcs {
 
     /// Waits for a STATUSTEXT containing `needle`; returns its text.
     pub async fn wait_text(&mut self, needle: &str, within: Duration) -> String {
-        self.wait_for(within, &format!("STATUSTEXT containing {needle:?}"), |m| match m {
-            MavMessage::STATUSTEXT(s) => {
-                let t = String::from_utf8_lossy(&s.text[..]).trim_end_matches('\0').to_string();
-                t.contains(needle).then_some(t)
-            }
-            _ => None,
-        })
+        self.wait_for(
+            within,
+            &format!("STATUSTEXT containing {needle:?}"),
+            |m| match m {
+                MavMessage::STATUSTEXT(s) => {
+                    let t = String::from_utf8_lossy(&s.text[..])
+                        .trim_end_matches('\0')
+                        .to_string();
+                    t.contains(needle).then_some(t)
+                }
+                _ => None,
+            },
+        )
         .await
     }
 
     /// The next POSITION_TARGET_LOCAL_NED echo.
     pub async fn echoed_target(&mut self) -> POSITION_TARGET_LOCAL_NED_DATA {
-        self.wait_for(Duration::from_secs(5), "POSITION_TARGET_LOCAL_NED", |m| match m {
-            MavMessage::POSITION_TARGET_LOCAL_NED(t) => Some(t.clone()),
-            _ => None,
-        })
+        self.wait_for(
+            Duration::from_secs(5),
+            "POSITION_TARGET_LOCAL_NED",
+            |m| match m {
+                MavMessage::POSITION_TARGET_LOCAL_NED(t) => Some(t.clone()),
+                _ => None,
+            },
+        )
         .await
     }
 
     /// Waits until LOCAL_POSITION_NED is within `tol` of `xyz`; returns the last report.
-    pub async fn wait_position(&mut self, xyz: [f32; 3], tol: f32, within: Duration) -> LOCAL_POSITION_NED_DATA {
+    pub async fn wait_position(
+        &mut self,
+        xyz: [f32; 3],
+        tol: f32,
+        within: Duration,
+    ) -> LOCAL_POSITION_NED_DATA {
         self.wait_for(within, "position converged", |m| match m {
             MavMessage::LOCAL_POSITION_NED(p) => {
-                let d = ((p.x - xyz[0]).powi(2) + (p.y - xyz[1]).powi(2) + (p.z - xyz[2]).powi(2)).sqrt();
+                let d = ((p.x - xyz[0]).powi(2) + (p.y - xyz[1]).powi(2) + (p.z - xyz[2]).powi(2))
+                    .sqrt();
                 (d < tol).then(|| p.clone())
             }
             _ => None,

@@ -1,0 +1,44 @@
+//! Criterion benchmarks of the certificate: solving all four axes of `params/bluerov2.toml`
+//! with each formulation (compare with `tests/python/crosscheck_cvxpy.py`, which times the cvxpy
+//! build of the same `global` problems), and the acceptance decision per target.
+
+use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use rovbridge::certificate::{certify, AcceptanceInput, AxisState, Formulation};
+use rovbridge::params::Params;
+
+fn params() -> Params {
+    Params::load(concat!(env!("CARGO_MANIFEST_DIR"), "/params/bluerov2.toml")).unwrap()
+}
+
+fn certify_all_axes(c: &mut Criterion) {
+    let p = params();
+    let mut g = c.benchmark_group("certify_bluerov2_4_axes");
+    g.sample_size(10);
+    for f in [Formulation::Global, Formulation::Theorem1] {
+        g.bench_function(f.as_str(), |b| {
+            b.iter(|| certify(black_box(&p), f).unwrap())
+        });
+    }
+    g.finish();
+}
+
+fn decide(c: &mut Criterion) {
+    let p = params();
+    let cert = certify(&p, Formulation::Global).unwrap();
+    assert!(cert.certified);
+    let mut input = AcceptanceInput {
+        axes: [AxisState {
+            error: 12.0,
+            velocity: 0.3,
+        }; 4],
+        delay: 0.12,
+        delay_rate: 0.01,
+    };
+    input.axes[3].error = 1.2;
+    c.bench_function("certificate_decide_per_target", |b| {
+        b.iter(|| black_box(&cert).decide(black_box(&input)))
+    });
+}
+
+criterion_group!(benches, certify_all_axes, decide);
+criterion_main!(benches);
