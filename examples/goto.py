@@ -26,8 +26,11 @@ def main() -> int:
     args = ap.parse_args()
 
     master = mavutil.mavlink_connection(args.connect)
-    master.wait_heartbeat(timeout=30)
+    hb = master.wait_heartbeat(timeout=30)
     print(f"heartbeat from system {master.target_system} component {master.target_component}")
+    # Wait until the vehicle reports itself healthy (no failsafe: system_status not CRITICAL).
+    while hb is None or hb.system_status == mavutil.mavlink.MAV_STATE_CRITICAL:
+        hb = master.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
 
     master.set_mode("GUIDED")
     master.arducopter_arm()

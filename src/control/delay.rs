@@ -70,8 +70,8 @@ pub struct DelayMonitor {
 }
 
 /// Fewest points, and shortest span (s), for a rate estimate.
-const MIN_POINTS: usize = 5;
-const MIN_SPAN_S: f64 = 0.2;
+const MIN_POINTS: usize = 10;
+const MIN_SPAN_S: f64 = 0.5;
 
 impl DelayMonitor {
     /// A monitor for `bounds`, estimating the rate over `window_s` seconds.

@@ -3,6 +3,8 @@
 
 #![allow(dead_code)]
 
+pub mod lockstep;
+
 use mavlink::dialects::common::*;
 use rovbridge::link::{Encoder, Inbound, Link};
 use std::path::{Path, PathBuf};
