@@ -31,6 +31,12 @@ def main() -> int:
     # Wait until the vehicle reports itself healthy (no failsafe: system_status not CRITICAL).
     while hb is None or hb.system_status == mavutil.mavlink.MAV_STATE_CRITICAL:
         hb = master.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
+    # rovbridge decides targets with its certificate only once it has measured the link's
+    # round-trip delay and its rate: wait for the DELAY_RATE report.
+    while True:
+        m = master.recv_match(type="NAMED_VALUE_FLOAT", blocking=True, timeout=5)
+        if m is not None and m.name == "DELAY_RATE":
+            break
 
     master.set_mode("GUIDED")
     master.arducopter_arm()

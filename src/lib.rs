@@ -13,6 +13,7 @@ pub mod certificate;
 pub mod commands;
 pub mod contract;
 pub mod control;
+pub mod demo;
 pub mod link;
 pub mod model;
 pub mod params;

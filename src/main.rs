@@ -68,6 +68,10 @@ struct SimArgs {
     /// Link model seed passed to rov-sitl.
     #[arg(long = "link-seed")]
     link_seed: Option<u64>,
+    /// Fly this target (X,Y,Z in m NED, YAW in degrees) with a built-in ground station on a
+    /// loopback link instead of --gcs, and exit when the vehicle arrives.
+    #[arg(long, value_name = "X,Y,Z,YAW_DEG")]
+    demo: Option<rovbridge::demo::DemoTarget>,
 }
 
 fn main() -> anyhow::Result<()> {
@@ -121,12 +125,35 @@ async fn sim(a: SimArgs) -> anyhow::Result<()> {
     }
     let sitl = a.sitl.unwrap_or_else(rovbridge::sim::default_sitl_binary);
     let (plant, mut child) = rovbridge::sim::start_sitl(&sitl, &a.common.params, &extra).await?;
-    let gcs = Link::open(&a.common.gcs).await?;
+    let (gcs, demo) = match a.demo {
+        Some(target) => {
+            // The demo ground station and the bridge's GCS link, joined on loopback.
+            let station = tokio::net::UdpSocket::bind("127.0.0.1:0").await?;
+            let addr = format!("udpout:{}", station.local_addr()?).parse::<LinkAddr>()?;
+            let station = Link::from_udp_socket(station, None);
+            (Link::open(&addr).await?, Some((station, target)))
+        }
+        None => (Link::open(&a.common.gcs).await?, None),
+    };
     println!("rovbridge ready gcs={} plant={}", gcs.local, plant.local);
+    let demo_done = async {
+        match demo {
+            Some((station, target)) => {
+                let r = rovbridge::demo::fly(station, target, 0.05, std::time::Duration::from_secs(120)).await;
+                Some(r)
+            }
+            None => std::future::pending().await,
+        }
+    };
+    let mut demo_result = None;
     let stop = async {
         tokio::select! {
             _ = shutdown_signal() => None,
             status = child.wait() => Some(status),
+            r = demo_done => {
+                demo_result = r;
+                None
+            }
         }
     };
     let (tx, rx) = tokio::sync::oneshot::channel();
@@ -139,7 +166,7 @@ async fn sim(a: SimArgs) -> anyhow::Result<()> {
         Some(Ok(status)) => anyhow::bail!("rov-sitl exited unexpectedly: {status}"),
         Some(Err(e)) => anyhow::bail!("rov-sitl: {e}"),
         None => {
-            // Ctrl-C or SIGTERM: stop the simulator the same way and wait for it.
+            // Ctrl-C, SIGTERM or the end of the demo: stop the simulator the same way.
             if let Some(pid) = child.id() {
                 // SAFETY: kill(2) on our own child's pid has no memory-safety preconditions.
                 unsafe { libc::kill(pid as i32, libc::SIGTERM) };
@@ -152,7 +179,7 @@ async fn sim(a: SimArgs) -> anyhow::Result<()> {
                 let _ = child.wait().await;
             }
             eprintln!("rovbridge: stopped");
-            Ok(())
+            demo_result.unwrap_or(Ok(()))
         }
     }
 }

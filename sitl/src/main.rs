@@ -183,7 +183,9 @@ fn finish(
         w.flush()?;
     }
     let s = sim.plant().sample();
-    println!(
+    // Whoever started us may have stopped reading stdout: a closed pipe is not an error here.
+    let _ = writeln!(
+        std::io::stdout(),
         "rov-sitl done t={:.3}s eta=[{:.3}, {:.3}, {:.3}, {:.3}, {:.3}, {:.3}]",
         sim.now() as f64 * 1e-9,
         s.eta[0],

@@ -1,0 +1,138 @@
+//! I/O: the demo ground station behind `rovbridge sim --demo`. It speaks MAVLink to the bridge
+//! over a real loopback UDP link exactly as pymavlink or QGroundControl would: waits for the
+//! heartbeat, a healthy vehicle and a measured link delay, switches to GUIDED, arms, sends one position target and
+//! reports the distance until the vehicle arrives.
+
+use crate::link::{Encoder, Link};
+use mavlink::dialects::common::*;
+use std::time::Duration;
+use tokio::time::Instant;
+
+/// The demo target: NED position (m) and yaw (deg).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DemoTarget {
+    /// x, y, z (m, NED).
+    pub xyz: [f32; 3],
+    /// Heading (degrees).
+    pub yaw_deg: f32,
+}
+
+impl std::str::FromStr for DemoTarget {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let v: Vec<f32> = s
+            .split(',')
+            .map(|x| x.trim().parse::<f32>().map_err(|e| format!("{x:?}: {e}")))
+            .collect::<Result<_, _>>()?;
+        match v[..] {
+            [x, y, z, yaw] if v.iter().all(|a| a.is_finite()) => Ok(Self {
+                xyz: [x, y, z],
+                yaw_deg: yaw,
+            }),
+            _ => Err("expected X,Y,Z,YAW_DEG (m, m, m, degrees)".into()),
+        }
+    }
+}
+
+/// Flies `target` through `link` (the ground-station side of a loopback link to the bridge).
+/// Returns when the vehicle is within `tolerance` m, or fails with the reason.
+pub async fn fly(mut link: Link, target: DemoTarget, tolerance: f32, timeout: Duration) -> anyhow::Result<()> {
+    let mut enc = Encoder::new(255, 190);
+    let deadline = Instant::now() + timeout;
+    let mut send = |link: &Link, m: MavMessage| link.tx.send_frame(&enc.encode(&m));
+    // 1. A healthy vehicle with a position, whose link delay and its rate are measured (the
+    //    certificate cannot decide a target before).
+    let (mut healthy, mut positioned, mut measured) = (false, false, false);
+    while !(healthy && positioned && measured) {
+        match next(&mut link, deadline).await? {
+            MavMessage::HEARTBEAT(h) => healthy = h.system_status != MavState::MAV_STATE_CRITICAL,
+            MavMessage::LOCAL_POSITION_NED(_) => positioned = true,
+            MavMessage::NAMED_VALUE_FLOAT(n) => {
+                measured |= n.name.to_str().is_ok_and(|s| s == "DELAY_RATE")
+            }
+            _ => {}
+        }
+    }
+    // 2. GUIDED, armed.
+    for (command, p1, p2) in [
+        (MavCmd::MAV_CMD_DO_SET_MODE, 1.0, 4.0),
+        (MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0),
+    ] {
+        send(
+            &link,
+            MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+                param1: p1,
+                param2: p2,
+                command,
+                target_system: 1,
+                target_component: 1,
+                ..Default::default()
+            }),
+        );
+        loop {
+            if let MavMessage::COMMAND_ACK(a) = next(&mut link, deadline).await? {
+                if a.command == command {
+                    anyhow::ensure!(
+                        a.result == MavResult::MAV_RESULT_ACCEPTED,
+                        "{command:?} refused: {:?}",
+                        a.result
+                    );
+                    break;
+                }
+            }
+        }
+    }
+    println!("demo: GUIDED and armed; target {:?} yaw {} deg", target.xyz, target.yaw_deg);
+    // 3. The target, then the distance until arrival.
+    send(
+        &link,
+        MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+            x: target.xyz[0],
+            y: target.xyz[1],
+            z: target.xyz[2],
+            yaw: target.yaw_deg.to_radians(),
+            type_mask: PositionTargetTypemask::from_bits_truncate(0x09F8),
+            coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+            target_system: 1,
+            target_component: 1,
+            ..Default::default()
+        }),
+    );
+    let mut last = Instant::now() - Duration::from_secs(1);
+    loop {
+        match next(&mut link, deadline).await? {
+            MavMessage::STATUSTEXT(s) => {
+                let text = String::from_utf8_lossy(&s.text[..]).trim_end_matches('\0').to_string();
+                println!("vehicle: {text}");
+                anyhow::ensure!(!text.contains("refused"), "target refused: {text}");
+            }
+            MavMessage::LOCAL_POSITION_NED(p) => {
+                let d = ((p.x - target.xyz[0]).powi(2)
+                    + (p.y - target.xyz[1]).powi(2)
+                    + (p.z - target.xyz[2]).powi(2))
+                .sqrt();
+                if last.elapsed() >= Duration::from_millis(500) {
+                    println!("demo: distance {d:.3} m");
+                    last = Instant::now();
+                }
+                if d < tolerance {
+                    println!("demo: arrived, distance {d:.3} m");
+                    return Ok(());
+                }
+            }
+            _ => {}
+        }
+    }
+}
+
+async fn next(link: &mut Link, deadline: Instant) -> anyhow::Result<MavMessage> {
+    loop {
+        let m = tokio::time::timeout_at(deadline, link.rx.recv())
+            .await
+            .map_err(|_| anyhow::anyhow!("demo timed out"))??;
+        if m.header.system_id == 1 {
+            return Ok(m.message);
+        }
+    }
+}
