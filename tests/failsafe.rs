@@ -1,0 +1,117 @@
+//! Failsafes in in-process lockstep (issue 6): the ground station's heartbeat lost and back,
+//! the plant link lost and back, and the vehicle side's own command timeout.
+
+mod common;
+
+use common::lockstep::Loop;
+use common::*;
+use mavlink::dialects::common::*;
+use mavlink::MavHeader;
+use rovbridge::params::{FailsafeAction, Params};
+use std::time::Duration;
+
+fn heartbeat(l: &mut Loop, sysid: u32, mavtype: MavType) {
+    let h = MavHeader {
+        system_id: sysid,
+        component_id: 190,
+        sequence: 0,
+    };
+    let m = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        mavtype,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+        ..Default::default()
+    });
+    l.bridge
+        .handle_gcs(Duration::from_nanos(l.sim.now()), &h, &m);
+}
+
+fn target(x: f64) -> rovbridge::control::Target {
+    rovbridge::control::Target {
+        position: nalgebra::Vector3::new(x, 0.0, 0.5),
+        yaw: 0.0,
+    }
+}
+
+#[test]
+fn gcs_heartbeat_lost_disarms_and_clears_when_it_returns() {
+    let mut p = Params::load(default_params()).unwrap();
+    p.failsafe.gcs_action = FailsafeAction::Disarm;
+    p.failsafe.gcs_timeout = 2.0;
+    let mut l = Loop::new(&p);
+    heartbeat(&mut l, 255, MavType::MAV_TYPE_GCS);
+    l.arm_guided();
+    l.bridge.propose_target(target(1.0), "test").unwrap();
+    // Heartbeats every second keep it quiet.
+    for _ in 0..4 {
+        let t = l.now() + 1.0;
+        l.run_until(t, |_| false);
+        heartbeat(&mut l, 255, MavType::MAV_TYPE_GCS);
+    }
+    assert!(l.bridge.is_armed() && !l.bridge.in_failsafe());
+    // Silence for longer than FS_GCS_TIMEOUT.
+    let t = l.now() + 2.5;
+    l.run_until(t, |_| false);
+    assert!(l.bridge.in_failsafe(), "GCS loss not detected");
+    assert!(!l.bridge.is_armed(), "FS_GCS_ENABLE = 2 disarms");
+    assert!(
+        l.texts
+            .iter()
+            .any(|t| t.contains("GCS") && t.contains("lost")),
+        "{:?}",
+        l.texts
+    );
+    heartbeat(&mut l, 255, MavType::MAV_TYPE_GCS);
+    let t = l.now() + 0.1;
+    l.run_until(t, |_| false);
+    assert!(!l.bridge.in_failsafe(), "failsafe did not clear");
+    assert!(
+        l.texts.iter().any(|t| t.contains("cleared")),
+        "{:?}",
+        l.texts
+    );
+}
+
+#[test]
+fn gcs_failsafe_is_off_until_a_gcs_was_seen() {
+    let mut l = Loop::new(&Params::load(default_params()).unwrap());
+    l.arm_guided();
+    let t = l.now() + 10.0;
+    l.run_until(t, |_| false);
+    assert!(!l.bridge.in_failsafe());
+    assert!(l.bridge.is_armed());
+}
+
+#[test]
+fn plant_link_lost_refuses_targets_and_the_vehicle_zeroes_thrust() {
+    let mut l = Loop::new(&Params::load(default_params()).unwrap());
+    l.arm_guided();
+    l.bridge.propose_target(target(1.0), "test").unwrap();
+    let t = l.now() + 2.0;
+    l.run_until(t, |_| false);
+    // The vehicle goes silent: only the bridge's clock moves.
+    let silent_from = l.sim.now();
+    for k in 1..=20 {
+        l.bridge
+            .tick(Duration::from_nanos(silent_from) + Duration::from_millis(100 * k));
+    }
+    assert!(l.bridge.in_failsafe(), "plant link loss not detected");
+    let refusal = l.bridge.propose_target(target(2.0), "test").unwrap_err();
+    assert!(refusal.contains("plant link lost"), "{refusal}");
+    l.bridge.drain().for_each(drop);
+    // Samples again: the failsafe clears and targets are taken again.
+    let t = l.now() + 2.5;
+    l.run_until(t, |_| false);
+    assert!(!l.bridge.in_failsafe(), "plant link failsafe did not clear");
+    l.bridge.propose_target(target(2.0), "test").unwrap();
+    // Meanwhile the vehicle, hearing no commands, zeroes its thrust after its own timeout.
+    let mut sim_alone =
+        rov_sitl::sim::VehicleSim::new(&Params::load(default_params()).unwrap()).unwrap();
+    sim_alone.advance_to(1_000_000_000);
+    assert!(
+        sim_alone
+            .drain_log()
+            .iter()
+            .any(|e| matches!(e, rov_sitl::sim::LogEvent::Timeout { .. })),
+        "vehicle-side command timeout did not fire"
+    );
+}
