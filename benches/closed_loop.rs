@@ -4,8 +4,7 @@
 //! 2. the settling time (in-process lockstep) for the paper's delay band, d in [27, 55] ms,
 //!    against a 0 ms link.
 //!
-//! Run: `cargo bench --bench closed_loop` (builds the binaries first: `cargo build --workspace
-//! --release`).
+//! Run: `cargo build --release --workspace && cargo bench --bench closed_loop`.
 
 #[path = "../tests/common/lockstep.rs"]
 mod lockstep;
@@ -25,13 +24,14 @@ pub fn default_params() -> PathBuf {
     root().join("params/bluerov2.toml")
 }
 
+/// A workspace binary of the profile this bench was built with (target/<profile>/NAME).
 fn bin(name: &str) -> PathBuf {
-    let release = root().join("target/release").join(name);
-    if release.exists() {
-        release
-    } else {
-        root().join("target/debug").join(name)
-    }
+    let exe = std::env::current_exe().expect("bench executable path");
+    // target/<profile>/deps/closed_loop-HASH -> target/<profile>/NAME
+    exe.parent()
+        .and_then(|deps| deps.parent())
+        .map(|profile| profile.join(name))
+        .unwrap_or_else(|| PathBuf::from(name))
 }
 
 fn rtf_60s() -> Option<(f64, PathBuf)> {
