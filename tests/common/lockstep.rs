@@ -2,6 +2,9 @@
 //! joined through real MAVLink frames (encode -> bytes -> decode) on a simulated clock. No
 //! sockets: the bridge's clock is the simulated one, so runs are exact and repeatable.
 
+// Shared by several test binaries and a bench; each uses only part of it.
+#![allow(dead_code)]
+
 use mavlink::dialects::common::MavMessage;
 use rov_sitl::sim::{LogEvent, VehicleSim};
 use rovbridge::link::{Encoder, FrameDecoder};
