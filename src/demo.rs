@@ -37,7 +37,12 @@ impl std::str::FromStr for DemoTarget {
 
 /// Flies `target` through `link` (the ground-station side of a loopback link to the bridge).
 /// Returns when the vehicle is within `tolerance` m, or fails with the reason.
-pub async fn fly(mut link: Link, target: DemoTarget, tolerance: f32, timeout: Duration) -> anyhow::Result<()> {
+pub async fn fly(
+    mut link: Link,
+    target: DemoTarget,
+    tolerance: f32,
+    timeout: Duration,
+) -> anyhow::Result<()> {
     let mut enc = Encoder::new(255, 190);
     let deadline = Instant::now() + timeout;
     let mut send = |link: &Link, m: MavMessage| link.tx.send_frame(&enc.encode(&m));
@@ -83,7 +88,10 @@ pub async fn fly(mut link: Link, target: DemoTarget, tolerance: f32, timeout: Du
             }
         }
     }
-    println!("demo: GUIDED and armed; target {:?} yaw {} deg", target.xyz, target.yaw_deg);
+    println!(
+        "demo: GUIDED and armed; target {:?} yaw {} deg",
+        target.xyz, target.yaw_deg
+    );
     // 3. The target, then the distance until arrival.
     send(
         &link,
@@ -103,7 +111,9 @@ pub async fn fly(mut link: Link, target: DemoTarget, tolerance: f32, timeout: Du
     loop {
         match next(&mut link, deadline).await? {
             MavMessage::STATUSTEXT(s) => {
-                let text = String::from_utf8_lossy(&s.text[..]).trim_end_matches('\0').to_string();
+                let text = String::from_utf8_lossy(&s.text[..])
+                    .trim_end_matches('\0')
+                    .to_string();
                 println!("vehicle: {text}");
                 anyhow::ensure!(!text.contains("refused"), "target refused: {text}");
             }

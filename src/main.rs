@@ -25,6 +25,10 @@ enum Cmd {
     Sim(SimArgs),
     /// Certify the domain of attraction for a parameter file (both formulations available).
     Certify(rovbridge::commands::certify::CertifyArgs),
+    /// Plot a flown trajectory (rov-sitl --trajectory) against the certified set, as SVG.
+    Plot(rovbridge::commands::plot::PlotArgs),
+    /// Export or import ArduPilot-style .parm files (NAME VALUE lines) for a params file.
+    Params(rovbridge::commands::params::ParamsArgs),
 }
 
 #[derive(Debug, Args)]
@@ -35,6 +39,17 @@ struct CommonArgs {
     /// Ground-station link (udpin:, udpout:, serial:PORT:BAUD).
     #[arg(long, default_value = "udpout:127.0.0.1:14550")]
     gcs: LinkAddr,
+    /// MAVLink 2 signing key for the ground-station link: a file of 32 raw bytes or 64 hex
+    /// digits. Without it signing starts off (a SETUP_SIGNING from the ground station turns it on).
+    #[arg(long = "signing-key", value_name = "FILE")]
+    signing_key: Option<PathBuf>,
+    /// Ground-station system ids allowed to change state (comma-separated); other systems may
+    /// only read. Default: any.
+    #[arg(long = "allow-gcs", value_name = "SYSID,...", value_delimiter = ',')]
+    allow_gcs: Vec<u8>,
+    /// Record the ground-station link to this file in pymavlink's tlog format.
+    #[arg(long, value_name = "FILE")]
+    tlog: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -90,6 +105,8 @@ fn main() -> anyhow::Result<()> {
         Cmd::Run(a) => rt.block_on(run(a)),
         Cmd::Sim(a) => rt.block_on(sim(a)),
         Cmd::Certify(a) => rovbridge::commands::certify::run(a),
+        Cmd::Plot(a) => rovbridge::commands::plot::run(a),
+        Cmd::Params(a) => rovbridge::commands::params::run(a),
     }
 }
 
@@ -101,9 +118,11 @@ async fn run(a: RunArgs) -> anyhow::Result<()> {
     let params = load(&a.common.params)?;
     let vehicle = make_vehicle(params, &a.common.params)?;
     let gcs = Link::open(&a.common.gcs).await?;
+    let gcs = secure_gcs(gcs, &a.common)?;
     let plant = Link::open(&a.plant).await?;
     println!("rovbridge ready gcs={} plant={}", gcs.local, plant.local);
-    rovbridge::runner::run(vehicle, gcs, plant, shutdown_signal()).await?;
+    let services = services(&a.common)?;
+    rovbridge::runner::run_with(vehicle, gcs, plant, services, shutdown_signal()).await?;
     Ok(())
 }
 
@@ -135,11 +154,18 @@ async fn sim(a: SimArgs) -> anyhow::Result<()> {
         }
         None => (Link::open(&a.common.gcs).await?, None),
     };
+    let gcs = secure_gcs(gcs, &a.common)?;
     println!("rovbridge ready gcs={} plant={}", gcs.local, plant.local);
     let demo_done = async {
         match demo {
             Some((station, target)) => {
-                let r = rovbridge::demo::fly(station, target, 0.05, std::time::Duration::from_secs(120)).await;
+                let r = rovbridge::demo::fly(
+                    station,
+                    target,
+                    0.05,
+                    std::time::Duration::from_secs(120),
+                )
+                .await;
                 Some(r)
             }
             None => std::future::pending().await,
@@ -161,7 +187,8 @@ async fn sim(a: SimArgs) -> anyhow::Result<()> {
         let r = stop.await;
         let _ = tx.send(r);
     };
-    rovbridge::runner::run(vehicle, gcs, plant, stop).await?;
+    let services = services(&a.common)?;
+    rovbridge::runner::run_with(vehicle, gcs, plant, services, stop).await?;
     match rx.await.ok().flatten() {
         Some(Ok(status)) => anyhow::bail!("rov-sitl exited unexpectedly: {status}"),
         Some(Err(e)) => anyhow::bail!("rov-sitl: {e}"),
@@ -182,6 +209,40 @@ async fn sim(a: SimArgs) -> anyhow::Result<()> {
             demo_result.unwrap_or(Ok(()))
         }
     }
+}
+
+/// Puts the signing key and the allow-list on the ground-station link (the key is never logged).
+fn secure_gcs(mut gcs: Link, a: &CommonArgs) -> anyhow::Result<Link> {
+    use rovbridge::link::{Security, SecurityConfig, SigningKey};
+    let key = a
+        .signing_key
+        .as_deref()
+        .map(SigningKey::from_file)
+        .transpose()?;
+    let allowed_gcs = (!a.allow_gcs.is_empty()).then(|| a.allow_gcs.iter().copied().collect());
+    tracing::info!(
+        signing = key.is_some(),
+        allowed_gcs = ?allowed_gcs,
+        "ground-station link security"
+    );
+    let config = SecurityConfig {
+        key,
+        allowed_gcs,
+        ..SecurityConfig::default()
+    };
+    gcs.secure(std::sync::Arc::new(Security::new(config)));
+    Ok(gcs)
+}
+
+/// Re-certification and saving bound to the params file, and the tlog if asked for.
+fn services(a: &CommonArgs) -> anyhow::Result<rovbridge::runner::Services> {
+    let mut s = rovbridge::runner::Services::for_params_file(&a.params);
+    if let Some(path) = &a.tlog {
+        let log = rovbridge::link::tlog::Tlog::create(path)
+            .with_context(|| format!("creating tlog {}", path.display()))?;
+        s.tlog = Some(log);
+    }
+    Ok(s)
 }
 
 fn make_vehicle(params: Params, path: &std::path::Path) -> anyhow::Result<Vehicle> {

@@ -1,28 +1,104 @@
 //! I/O: runs a [`Vehicle`] on its two links until shutdown. Every inbound message is handed to
 //! the vehicle, and its outbox is flushed at once, so a state sample's command leaves in the
 //! same wake-up as the sample arrived.
+//!
+//! What the vehicle asks for that takes longer than a control cycle ([`Request`]: solving a
+//! certificate, writing the parameter file) runs on tokio's blocking pool; its outcome comes back
+//! through a channel as a [`Completion`], so the loop itself never waits on it. The ground-station
+//! link can be recorded to a tlog ([`Services::tlog`]).
 
+use crate::certificate::certify;
+use crate::link::tlog::Tlog;
 use crate::link::{Encoder, Link, LinkError};
-use crate::vehicle::{Dest, Vehicle, COMPONENT_ID, PLANT_COMPONENT_ID, SYSTEM_ID};
+use crate::params::{registry, Params};
+use crate::vehicle::{
+    cache_dir, CertificateGate, Completion, Dest, Request, TargetGate, Vehicle, COMPONENT_ID,
+    PLANT_COMPONENT_ID, SYSTEM_ID,
+};
 use std::future::Future;
-use std::time::Duration;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use tokio::sync::mpsc;
 use tokio::time::{Instant, MissedTickBehavior};
 
 /// Period of the vehicle's clock tick (streams, failsafes).
 const TICK: Duration = Duration::from_millis(10);
 
-/// Runs until `shutdown` completes or a link fails for good (a serial device that vanished).
+/// Solves a certificate for candidate parameters (blocking: seconds of SDP solving).
+pub type Certifier = Arc<dyn Fn(&Params) -> Result<Box<dyn TargetGate>, String> + Send + Sync>;
+
+/// What the runner offers the vehicle besides its links.
+pub struct Services {
+    /// Certifies the candidate of a PARAM_SET.
+    pub certifier: Certifier,
+    /// The parameter file that MAV_CMD_PREFLIGHT_STORAGE writes back into.
+    pub params_file: Option<PathBuf>,
+    /// Records the ground-station link.
+    pub tlog: Option<Tlog>,
+}
+
+impl Default for Services {
+    /// Certifies without a cache, saves nowhere, logs nothing.
+    fn default() -> Self {
+        Self {
+            certifier: Arc::new(|p: &Params| {
+                let cert = certify(p, p.certificate.formulation)
+                    .map_err(|e| format!("no certificate: {e}"))?;
+                if cert.certified {
+                    Ok(Box::new(CertificateGate::new(cert)) as Box<dyn TargetGate>)
+                } else {
+                    Err(format!("no certificate ({})", cert.formulation))
+                }
+            }),
+            params_file: None,
+            tlog: None,
+        }
+    }
+}
+
+impl Services {
+    /// Certificates cached beside `path`, saves into `path`.
+    pub fn for_params_file(path: &Path) -> Self {
+        let dir = cache_dir(path);
+        Self {
+            certifier: Arc::new(move |p: &Params| {
+                CertificateGate::solve(p, &dir).map(|g| Box::new(g) as Box<dyn TargetGate>)
+            }),
+            params_file: Some(path.to_path_buf()),
+            tlog: None,
+        }
+    }
+}
+
+/// Runs until `shutdown` completes or a link fails for good, with [`Services::default`].
 pub async fn run(
+    vehicle: Vehicle,
+    gcs: Link,
+    plant: Link,
+    shutdown: impl Future<Output = ()>,
+) -> Result<(), LinkError> {
+    run_with(vehicle, gcs, plant, Services::default(), shutdown).await
+}
+
+/// Runs until `shutdown` completes or a link fails for good (a serial device that vanished).
+pub async fn run_with(
     mut vehicle: Vehicle,
     mut gcs: Link,
     mut plant: Link,
+    services: Services,
     shutdown: impl Future<Output = ()>,
 ) -> Result<(), LinkError> {
     let start = Instant::now();
+    if let Ok(unix) = SystemTime::now().duration_since(UNIX_EPOCH) {
+        vehicle.set_unix_epoch(unix);
+    }
     let mut enc_gcs = Encoder::new(SYSTEM_ID, COMPONENT_ID);
     let mut enc_plant = Encoder::new(SYSTEM_ID, PLANT_COMPONENT_ID);
     let mut tick = tokio::time::interval(TICK);
     tick.set_missed_tick_behavior(MissedTickBehavior::Skip);
+    let (done_tx, mut done_rx) = mpsc::unbounded_channel::<Completion>();
+    let tlog = services.tlog.as_ref();
     tokio::pin!(shutdown);
     loop {
         tokio::select! {
@@ -33,19 +109,75 @@ pub async fn run(
                 Err(e) => transient(e)?,
             },
             m = gcs.rx.recv() => match m {
-                Ok(m) => vehicle.handle_gcs(start.elapsed(), &m.header, &m.message),
+                Ok(m) => {
+                    if let Some(log) = tlog {
+                        log.record(&m.frame);
+                    }
+                    vehicle.handle_gcs(start.elapsed(), &m.header, &m.message)
+                }
                 Err(e) => transient(e)?,
             },
+            Some(done) = done_rx.recv() => vehicle.complete(done),
             _ = tick.tick() => vehicle.tick(start.elapsed()),
         }
         for (dest, msg) in vehicle.drain() {
             match dest {
-                Dest::Gcs => gcs.tx.send_frame(&enc_gcs.encode(&msg)),
+                Dest::Gcs => {
+                    let frame = enc_gcs.encode(&msg);
+                    if let Some(log) = tlog {
+                        log.record(&frame);
+                    }
+                    gcs.tx.send_frame(&frame)
+                }
                 Dest::Plant => plant.tx.send_frame(&enc_plant.encode(&msg)),
             }
         }
+        for req in vehicle.take_requests() {
+            spawn_request(req, &services, done_tx.clone());
+        }
+    }
+    if let Some(log) = services.tlog {
+        if let Err(e) = log.close() {
+            tracing::warn!(cause = %e, "tlog not written completely");
+        }
     }
     Ok(())
+}
+
+/// Runs one request on the blocking pool; its completion goes to `done`.
+fn spawn_request(req: Request, services: &Services, done: mpsc::UnboundedSender<Completion>) {
+    match req {
+        Request::Certify { id, params } => {
+            let certifier = services.certifier.clone();
+            tokio::task::spawn_blocking(move || {
+                let result = certifier(&params);
+                let _ = done.send(Completion::Certified { id, result });
+            });
+        }
+        Request::Save { id, params } => {
+            let file = services.params_file.clone();
+            tokio::task::spawn_blocking(move || {
+                let result = match file {
+                    Some(f) => save(&f, &params),
+                    None => Err("no parameter file to save into".into()),
+                };
+                let _ = done.send(Completion::Saved { id, result });
+            });
+        }
+    }
+}
+
+/// Writes the registry values of `params` into the TOML file at `path` (comments kept),
+/// atomically; returns the names that changed.
+pub fn save(path: &Path, params: &Params) -> Result<Vec<String>, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let (new, changed) = registry::save_into_toml(&text, params).map_err(|e| e.to_string())?;
+    if !changed.is_empty() {
+        let tmp = path.with_extension(format!("toml.tmp{}", std::process::id()));
+        std::fs::write(&tmp, new).map_err(|e| format!("{}: {e}", tmp.display()))?;
+        std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    Ok(changed.into_iter().map(String::from).collect())
 }
 
 /// UDP errors are transient (the socket stays usable); a closed serial device is not.

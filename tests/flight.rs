@@ -16,6 +16,7 @@ async fn guided_target_converges_echoes_and_refusals_change_nothing() {
     let hb = gcs.wait_heartbeat().await;
     assert_eq!(hb.mavtype, MavType::MAV_TYPE_SUBMARINE);
     assert_eq!(hb.autopilot, MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA);
+    gcs.wait_delay_measured().await;
     gcs.arm_guided().await;
 
     gcs.target(
@@ -72,6 +73,7 @@ async fn targets_need_guided_and_arming_and_our_system_id() {
         .wait_text("Target refused", Duration::from_secs(5))
         .await;
     assert!(t.contains("GUIDED"), "{t}");
+    gcs.wait_delay_measured().await;
     gcs.arm_guided().await;
     gcs.send(&MavMessage::SET_POSITION_TARGET_LOCAL_NED(
         SET_POSITION_TARGET_LOCAL_NED_DATA {
@@ -103,6 +105,7 @@ async fn garbage_on_both_links_keeps_heartbeat_and_target() {
     let sim = start_sim(&gcs, &["--lockstep"]).await;
     let plant_port = ready_field(&sim.ready, "plant");
     gcs.wait_heartbeat().await;
+    gcs.wait_delay_measured().await;
     gcs.arm_guided().await;
     gcs.target(
         MavFrame::MAV_FRAME_LOCAL_NED,

@@ -17,7 +17,9 @@ async fn delay_ms_matches_the_injected_round_trip_in_real_time() {
     while reports.len() < 12 {
         let v = gcs
             .wait_for(Duration::from_secs(10), "DELAY_MS", |m| match m {
-                MavMessage::NAMED_VALUE_FLOAT(n) if n.name.to_str().ok() == Some("DELAY_MS") => Some(n.value),
+                MavMessage::NAMED_VALUE_FLOAT(n) if n.name.to_str().ok() == Some("DELAY_MS") => {
+                    Some(n.value)
+                }
                 _ => None,
             })
             .await;

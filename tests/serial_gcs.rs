@@ -27,6 +27,7 @@ async fn guided_flight_over_a_pty_gcs_link() {
     let _sim = spawn_ready(&rovbridge_bin(), &args).await;
     let hb = gcs.wait_heartbeat().await;
     assert_eq!(hb.mavtype, MavType::MAV_TYPE_SUBMARINE);
+    gcs.wait_delay_measured().await;
     gcs.arm_guided().await;
     gcs.target(
         MavFrame::MAV_FRAME_LOCAL_NED,

@@ -11,7 +11,13 @@ use tokio::process::Command;
 /// Starts `rovbridge sim` and returns it with the simulator's pid (from its ready line).
 async fn start() -> (tokio::process::Child, i32) {
     let mut child = Command::new(rovbridge_bin())
-        .args(["sim", "--lockstep", "--gcs", "udpout:127.0.0.1:9", "--params"])
+        .args([
+            "sim",
+            "--lockstep",
+            "--gcs",
+            "udpout:127.0.0.1:9",
+            "--params",
+        ])
         .arg(default_params())
         .arg("--sitl")
         .arg(sitl_bin())
@@ -22,7 +28,11 @@ async fn start() -> (tokio::process::Child, i32) {
     let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
     let pid = tokio::time::timeout(Duration::from_secs(10), async {
         loop {
-            let line = lines.next_line().await.unwrap().expect("sim printed its ready lines");
+            let line = lines
+                .next_line()
+                .await
+                .unwrap()
+                .expect("sim printed its ready lines");
             if line.starts_with("rov-sitl ready") {
                 return ready_field(&line, "pid").parse::<i32>().unwrap();
             }
@@ -55,7 +65,10 @@ async fn sigterm_stops_bridge_and_simulator() {
         }
     })
     .await;
-    assert!(gone.is_ok(), "rov-sitl still running after the bridge stopped");
+    assert!(
+        gone.is_ok(),
+        "rov-sitl still running after the bridge stopped"
+    );
 }
 
 #[tokio::test]
@@ -67,5 +80,8 @@ async fn a_simulator_crash_is_reported() {
         .await
         .expect("rovbridge exits when the simulator dies")
         .unwrap();
-    assert!(!status.success(), "a crashed simulator must be an error: {status}");
+    assert!(
+        !status.success(),
+        "a crashed simulator must be an error: {status}"
+    );
 }

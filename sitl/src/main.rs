@@ -53,6 +53,10 @@ struct Args {
     /// Write vehicle-side events (commands applied, stale commands, timeouts) as JSON lines.
     #[arg(long)]
     log: Option<PathBuf>,
+    /// Write the plant's true state as CSV (t,x,y,z,roll,pitch,yaw,u,v,w,p,q,r), one line each
+    /// time a state sample is delivered to the bridge (input of `rovbridge plot`).
+    #[arg(long, value_name = "FILE")]
+    trajectory: Option<PathBuf>,
 }
 
 fn main() -> anyhow::Result<()> {
@@ -83,11 +87,26 @@ async fn run(args: Args, params: Params) -> anyhow::Result<()> {
     let model = VehicleModel::new(&params)?;
     let mut sim = VehicleSim::new(&params)?;
     let mut link = Link::open(&args.link).await?;
-    println!("rov-sitl ready link={} local={}", args.link, link.local);
+    println!(
+        "rov-sitl ready link={} local={} pid={}",
+        args.link,
+        link.local,
+        std::process::id()
+    );
     let mut log = match &args.log {
         Some(p) => Some(std::io::BufWriter::new(
             std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?,
         )),
+        None => None,
+    };
+    let mut traj = match &args.trajectory {
+        Some(p) => {
+            let mut w = std::io::BufWriter::new(
+                std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?,
+            );
+            writeln!(w, "{}", rovbridge::commands::plot::CSV_HEADER)?;
+            Some(w)
+        }
         None => None,
     };
     let end: Option<Nanos> = args.duration.map(|s| (s * 1e9) as Nanos);
@@ -105,6 +124,7 @@ async fn run(args: Args, params: Params) -> anyhow::Result<()> {
         if args.lockstep {
             for d in sim.advance_to(next) {
                 link.tx.send_frame(&d.bytes);
+                record(&sim, &d, &mut traj)?;
                 if let Some(stamp) = d.sample {
                     let deadline = Instant::now() + Duration::from_millis(args.lockstep_timeout_ms);
                     // Simulated time stands still until the bridge answers this sample.
@@ -139,6 +159,7 @@ async fn run(args: Args, params: Params) -> anyhow::Result<()> {
                 _ = tokio::time::sleep_until(wake) => {
                     for d in sim.advance_to(next) {
                         link.tx.send_frame(&d.bytes);
+                        record(&sim, &d, &mut traj)?;
                     }
                 }
                 r = link.rx.recv() => match r {
@@ -147,6 +168,7 @@ async fn run(args: Args, params: Params) -> anyhow::Result<()> {
                             let t = sim_now_wall(Instant::now()).max(sim.now());
                             for d in sim.advance_to(t) {
                                 link.tx.send_frame(&d.bytes);
+                                record(&sim, &d, &mut traj)?;
                             }
                             sim.on_command(contract::parse_command(c, &model));
                         }
@@ -157,7 +179,27 @@ async fn run(args: Args, params: Params) -> anyhow::Result<()> {
         }
         write_log(&mut sim, &mut log)?;
     }
+    if let Some(w) = &mut traj {
+        w.flush()?;
+    }
     finish(&mut sim, &mut log)
+}
+
+/// Appends the plant's state to the trajectory CSV when `d` carries a state sample.
+fn record(
+    sim: &VehicleSim,
+    d: &rov_sitl::sim::Datagram,
+    traj: &mut Option<std::io::BufWriter<std::fs::File>>,
+) -> anyhow::Result<()> {
+    if let (Some(w), Some(_)) = (traj, d.sample) {
+        let t = sim.now() as f64 * 1e-9;
+        writeln!(
+            w,
+            "{}",
+            rovbridge::commands::plot::csv_line(t, &sim.plant().sample())
+        )?;
+    }
+    Ok(())
 }
 
 fn write_log(

@@ -1,14 +1,19 @@
 //! I/O: MAVLink links over UDP or serial, with rust-mavlink's address grammar.
 //!
 //! `udpin:HOST:PORT` listens and answers whoever spoke last (every peer heard recently),
-//! `udpout:HOST:PORT` sends to a fixed peer, `serial:PORT:BAUD` opens a serial device. Framing,
-//! CRC checks and signing are rust-mavlink's; this module only moves bytes and keeps counters.
+//! `udpout:HOST:PORT` sends to a fixed peer, `serial:PORT:BAUD` opens a serial device. Framing
+//! and CRC checks are rust-mavlink's. A link may carry a [`Security`] layer ([`Link::secure`]):
+//! MAVLink 2 signing and a ground-station allow-list, applied here so that the vehicle only
+//! ever sees admitted messages and every frame sent is signed (see [`security`]).
 
 mod codec;
+pub mod security;
 mod serial;
+pub mod tlog;
 mod udp;
 
 pub use codec::{Decoded, Encoder, FrameDecoder};
+pub use security::{Security, SecurityConfig, SecurityCounters, SigningKey};
 
 use mavlink::dialects::common::MavMessage;
 use mavlink::MavHeader;
@@ -17,6 +22,10 @@ use std::net::SocketAddr;
 use std::str::FromStr;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
+
+/// A receiver that has delivered this many messages in a row without waiting lets the caller's
+/// other work run once (a `select!` loop's clock tick), so a flood cannot starve it.
+const FAIR_BUDGET: u32 = 32;
 
 /// Where a link goes, parsed from rust-mavlink's address strings.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -144,6 +153,7 @@ impl LinkStats {
 pub struct LinkTx {
     inner: TxKind,
     stats: Arc<LinkStats>,
+    security: Option<Arc<Security>>,
 }
 
 #[derive(Clone)]
@@ -155,6 +165,8 @@ enum TxKind {
 /// Receiving half of a link.
 pub struct LinkRx {
     inner: RxKind,
+    security: Option<Arc<Security>>,
+    since_yield: u32,
 }
 
 enum RxKind {
@@ -176,8 +188,24 @@ pub struct Link {
 
 impl LinkTx {
     /// Sends already-encoded frame bytes. Errors are counted, not returned: a link that cannot
-    /// send right now (no peer yet, full buffer) must not stop the vehicle.
+    /// send right now (no peer yet, full buffer) must not stop the vehicle. With signing on,
+    /// the frame is signed here; bytes that are not one MAVLink 2 frame are then dropped (and
+    /// counted) rather than sent unsigned.
     pub fn send_frame(&self, bytes: &[u8]) {
+        let signed;
+        let bytes = match &self.security {
+            None => bytes,
+            Some(sec) => match sec.outgoing(bytes) {
+                Some(b) => {
+                    signed = b;
+                    &signed[..]
+                }
+                None => {
+                    LinkStats::add(&self.stats.send_errors, 1);
+                    return;
+                }
+            },
+        };
         let result = match &self.inner {
             TxKind::Udp(u) => u.send(bytes),
             TxKind::Serial(s) => s.send(bytes),
@@ -190,11 +218,24 @@ impl LinkTx {
 }
 
 impl LinkRx {
-    /// Waits for the next valid message. Garbage is skipped and counted inside.
+    /// Waits for the next valid, admitted message. Garbage is skipped and counted inside;
+    /// messages the security layer refuses are dropped and counted there. Cancel-safe: a
+    /// message is either returned or still queued.
     pub async fn recv(&mut self) -> Result<Inbound, LinkError> {
-        match &mut self.inner {
-            RxKind::Udp(u) => u.recv().await,
-            RxKind::Serial(s) => s.recv().await,
+        loop {
+            if self.since_yield >= FAIR_BUDGET {
+                self.since_yield = 0;
+                tokio::task::yield_now().await;
+            }
+            let m = match &mut self.inner {
+                RxKind::Udp(u) => u.recv().await?,
+                RxKind::Serial(s) => s.recv().await?,
+            };
+            self.since_yield += 1;
+            match self.security.as_ref().map(|s| s.admit(&m)) {
+                None | Some(security::Verdict::Admit) => return Ok(m),
+                Some(_) => continue,
+            }
         }
     }
 }
@@ -218,5 +259,37 @@ impl Link {
     /// also sends to `peer` if given (`udpout` behaviour).
     pub fn from_udp_socket(socket: tokio::net::UdpSocket, peer: Option<SocketAddr>) -> Self {
         udp::from_socket(socket, peer)
+    }
+
+    /// Puts `security` on both halves: inbound messages are admitted by it, outbound frames
+    /// signed by it. Call before cloning [`Link::tx`].
+    pub fn secure(&mut self, security: Arc<Security>) {
+        self.tx.security = Some(security.clone());
+        self.rx.security = Some(security);
+    }
+
+    /// The security layer, if any (for its counters).
+    pub fn security(&self) -> Option<&Arc<Security>> {
+        self.rx.security.as_ref()
+    }
+}
+
+impl LinkRx {
+    fn new(inner: RxKind) -> Self {
+        Self {
+            inner,
+            security: None,
+            since_yield: 0,
+        }
+    }
+}
+
+impl LinkTx {
+    fn new(inner: TxKind, stats: Arc<LinkStats>) -> Self {
+        Self {
+            inner,
+            stats,
+            security: None,
+        }
     }
 }

@@ -81,17 +81,12 @@ pub(crate) fn from_stream(stream: SerialStream, name: String) -> Link {
     let stats = Arc::new(LinkStats::default());
     tokio::spawn(write_task(writer, rx_queue, stats.clone()));
     Link {
-        tx: LinkTx {
-            inner: TxKind::Serial(SerialTx { queue }),
+        tx: LinkTx::new(TxKind::Serial(SerialTx { queue }), stats.clone()),
+        rx: LinkRx::new(RxKind::Serial(SerialRx {
+            reader: AsyncMavlinkReader::new(reader),
             stats: stats.clone(),
-        },
-        rx: LinkRx {
-            inner: RxKind::Serial(SerialRx {
-                reader: AsyncMavlinkReader::new(reader),
-                stats: stats.clone(),
-                name: name.clone(),
-            }),
-        },
+            name: name.clone(),
+        })),
         stats,
         local: name,
     }

@@ -15,29 +15,51 @@ const MAX_PEERS: usize = 8;
 /// Sending side: a fixed peer (`udpout`) and/or the peers heard recently (`udpin`).
 pub(crate) struct UdpTx {
     socket: Arc<UdpSocket>,
+    /// A duplicate of the socket's descriptor for sending: a non-blocking std send fails only
+    /// when the kernel buffer is really full, whereas tokio's `try_send_to` also fails on a
+    /// fresh socket whose writability the reactor has not reported yet.
+    sender: Option<std::net::UdpSocket>,
     fixed: Option<SocketAddr>,
     peers: Arc<Mutex<Vec<(SocketAddr, Instant)>>>,
 }
 
 impl UdpTx {
+    /// Sends to every peer; one peer that cannot take it (a full buffer, an ICMP error) does
+    /// not keep the others from getting it. The first error is returned.
     pub(crate) fn send(&self, bytes: &[u8]) -> std::io::Result<()> {
         let mut any = false;
+        let mut first_err = None;
+        let mut send_to = |peer| {
+            any = true;
+            let result = match &self.sender {
+                Some(s) => s.send_to(bytes, peer).map(|_| ()),
+                None => self.socket.try_send_to(bytes, peer).map(|_| ()),
+            };
+            if let Err(e) = result {
+                first_err.get_or_insert(e);
+            }
+        };
         if let Some(peer) = self.fixed {
-            self.socket.try_send_to(bytes, peer)?;
-            any = true;
+            send_to(peer);
         }
-        let peers = self.peers.lock().expect("peer list lock");
-        for (peer, _) in peers.iter().filter(|(p, _)| Some(*p) != self.fixed) {
-            self.socket.try_send_to(bytes, *peer)?;
-            any = true;
+        let peers: Vec<SocketAddr> = {
+            let peers = self.peers.lock().unwrap_or_else(|e| e.into_inner());
+            peers
+                .iter()
+                .map(|(p, _)| *p)
+                .filter(|p| Some(*p) != self.fixed)
+                .collect()
+        };
+        for peer in peers {
+            send_to(peer);
         }
-        if any {
-            Ok(())
-        } else {
-            Err(std::io::Error::new(
+        match (first_err, any) {
+            (Some(e), _) => Err(e),
+            (None, true) => Ok(()),
+            (None, false) => Err(std::io::Error::new(
                 std::io::ErrorKind::NotConnected,
                 "no peer yet",
-            ))
+            )),
         }
     }
 }
@@ -130,11 +152,20 @@ pub(super) fn from_socket(socket: UdpSocket, fixed: Option<SocketAddr>) -> Link 
         .local_addr()
         .map(|a| a.to_string())
         .unwrap_or_else(|_| "?".into());
+    let sender = {
+        use std::os::fd::AsFd;
+        socket
+            .as_fd()
+            .try_clone_to_owned()
+            .ok()
+            .map(std::net::UdpSocket::from)
+    };
     let socket = Arc::new(socket);
     let stats = Arc::new(LinkStats::default());
     let peers = Arc::new(Mutex::new(Vec::new()));
     let tx = UdpTx {
         socket: socket.clone(),
+        sender,
         fixed,
         peers: peers.clone(),
     };
@@ -148,13 +179,8 @@ pub(super) fn from_socket(socket: UdpSocket, fixed: Option<SocketAddr>) -> Link 
         buf: vec![0u8; 65536],
     };
     Link {
-        tx: LinkTx {
-            inner: TxKind::Udp(Arc::new(tx)),
-            stats: stats.clone(),
-        },
-        rx: LinkRx {
-            inner: RxKind::Udp(rx),
-        },
+        tx: LinkTx::new(TxKind::Udp(Arc::new(tx)), stats.clone()),
+        rx: LinkRx::new(RxKind::Udp(rx)),
         stats,
         local,
     }

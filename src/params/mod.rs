@@ -7,6 +7,7 @@
 
 mod control;
 mod link;
+pub mod registry;
 mod sections;
 mod vehicle;
 

@@ -15,34 +15,17 @@ pub struct CertificateGate {
 impl CertificateGate {
     /// Certifies `params` (cached beside the parameter file) and wraps the outcome.
     pub fn for_params(params: &Params, params_path: &Path) -> Self {
-        let dir = params_path
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        let formulation = params.certificate.formulation;
-        let certificate = match load_or_solve(params, formulation, dir) {
-            Ok((cert, outcome)) => {
-                tracing::info!(
-                    ?outcome,
-                    certified = cert.certified,
-                    "certificate: {formulation}"
-                );
-                if cert.certified {
-                    Ok(cert)
-                } else {
-                    let why = cert
-                        .first_failure()
-                        .map(|(i, a)| format!("axis {i}: {}", a.status.describe()))
-                        .unwrap_or_else(|| "not certified".into());
-                    Err(format!("no certificate ({formulation}): {why}"))
-                }
-            }
-            Err(e) => Err(format!("no certificate: {e}")),
-        };
+        let certificate = certificate_for(params, &cache_dir(params_path));
         if let Err(why) = &certificate {
             tracing::warn!("{why}: every position target will be refused");
         }
         Self { certificate }
+    }
+
+    /// Certifies `params` with the cache in `dir`; `Err` says why there is no certificate.
+    /// This solves SDPs for seconds: run it off the control loop.
+    pub fn solve(params: &Params, dir: &Path) -> Result<Self, String> {
+        certificate_for(params, dir).map(Self::new)
     }
 
     /// Wraps an already-computed certificate.
@@ -51,6 +34,38 @@ impl CertificateGate {
             certificate: Ok(certificate),
         }
     }
+}
+
+fn certificate_for(params: &Params, dir: &Path) -> Result<Certificate, String> {
+    let formulation = params.certificate.formulation;
+    match load_or_solve(params, formulation, dir) {
+        Ok((cert, outcome)) => {
+            tracing::info!(
+                ?outcome,
+                certified = cert.certified,
+                "certificate: {formulation}"
+            );
+            if cert.certified {
+                Ok(cert)
+            } else {
+                let why = cert
+                    .first_failure()
+                    .map(|(i, a)| format!("axis {i}: {}", a.status.describe()))
+                    .unwrap_or_else(|| "not certified".into());
+                Err(format!("no certificate ({formulation}): {why}"))
+            }
+        }
+        Err(e) => Err(format!("no certificate: {e}")),
+    }
+}
+
+/// The cache directory for a parameter file: the file's own directory.
+pub fn cache_dir(params_path: &Path) -> std::path::PathBuf {
+    params_path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."))
+        .to_path_buf()
 }
 
 impl TargetGate for CertificateGate {

@@ -7,6 +7,11 @@
 //!
 //! Every position target, whatever creates it, goes through one acceptance point
 //! ([`Vehicle::propose_target`]), which asks the [`TargetGate`] (the certificate).
+//!
+//! Work that takes longer than a control cycle (re-certifying after a PARAM_SET, writing the
+//! parameter file) is handed to the runner as a [`Request`] ([`Vehicle::take_requests`]) and its
+//! outcome fed back as a [`Completion`] ([`Vehicle::complete`]); until then the old values stay
+//! in force.
 
 // Ground stations still send superseded forms (SET_MODE, BODY_NED frames, old requests):
 // accepting them is the point, so their deprecation is expected here.
@@ -14,13 +19,19 @@
 
 mod accept;
 mod commands;
+mod ftp;
 mod gate;
+pub mod geo;
+pub mod mission;
 mod mode;
+mod parameters;
+mod streams;
 mod target;
 pub mod telemetry;
 
 pub use accept::{GateQuery, TargetGate};
-pub use gate::CertificateGate;
+pub use gate::{cache_dir, CertificateGate};
+pub use mission::{Mission, Progress};
 pub use mode::Mode;
 pub use telemetry::ids;
 
@@ -30,6 +41,7 @@ use crate::model::VehicleModel;
 use crate::params::{FailsafeAction, Params};
 use mavlink::dialects::common::*;
 use mavlink::MavHeader;
+use nalgebra::Vector3;
 use std::time::Duration;
 use telemetry::Scheduler;
 
@@ -47,6 +59,43 @@ pub enum Dest {
     Gcs,
     /// The plant (vehicle) link.
     Plant,
+}
+
+/// Work the vehicle asks its runner to do off the control loop.
+#[derive(Debug)]
+pub enum Request {
+    /// Certify these parameters (a PARAM_SET changed what the certificate depends on).
+    Certify {
+        /// Matches the [`Completion`].
+        id: u64,
+        /// The candidate parameters.
+        params: Box<Params>,
+    },
+    /// Write these parameters back into the parameter file.
+    Save {
+        /// Matches the [`Completion`].
+        id: u64,
+        /// The parameters in force.
+        params: Box<Params>,
+    },
+}
+
+/// The outcome of a [`Request`].
+pub enum Completion {
+    /// A new gate for the candidate, or why it cannot be certified.
+    Certified {
+        /// The request's id.
+        id: u64,
+        /// The gate, or the reason.
+        result: Result<Box<dyn TargetGate>, String>,
+    },
+    /// The names of the parameters written, or why the file could not be written.
+    Saved {
+        /// The request's id.
+        id: u64,
+        /// What changed in the file, or the error.
+        result: Result<Vec<String>, String>,
+    },
 }
 
 /// Counters shown to the ground station and to tests.
@@ -108,6 +157,17 @@ pub struct Vehicle {
     now: Duration,
     text_id: u16,
     counters: Counters,
+    /// Unix time at bridge-clock zero, when the runner knows it (SYSTEM_TIME).
+    unix_epoch: Option<Duration>,
+    /// Origin of the global frame (SET_GPS_GLOBAL_ORIGIN).
+    origin: Option<geo::Origin>,
+    /// Home, local NED (first state, or DO_SET_HOME).
+    home: Option<Vector3<f64>>,
+    mission: Mission,
+    requests: Vec<Request>,
+    next_request: u64,
+    pending_set: Option<parameters::PendingSet>,
+    pending_save: Option<parameters::PendingSave>,
 }
 
 impl Vehicle {
@@ -140,26 +200,38 @@ impl Vehicle {
             now: Duration::ZERO,
             text_id: 0,
             counters: Counters::default(),
+            unix_epoch: None,
+            origin: None,
+            home: None,
+            mission: Mission::default(),
+            requests: Vec::new(),
+            next_request: 0,
+            pending_set: None,
+            pending_save: None,
             params,
         };
         v.apply_stream_rates();
         Ok(v)
     }
 
-    fn apply_stream_rates(&mut self) {
-        let s = self.params.streams.clone();
-        let now = self.now;
-        for (id, hz) in [
-            (ids::HEARTBEAT, 1.0),
-            (ids::TIMESYNC, 1.0),
-            (ids::ATTITUDE, s.attitude_hz),
-            (ids::LOCAL_POSITION_NED, s.position_hz),
-            (ids::SYS_STATUS, s.status_hz),
-            (ids::POSITION_TARGET_LOCAL_NED, s.target_hz),
-            (ids::NAMED_VALUE_FLOAT, s.delay_hz),
-        ] {
-            self.scheduler.set_rate(id, hz, now);
-        }
+    /// Tells the vehicle the Unix time at its clock's zero (for SYSTEM_TIME).
+    pub fn set_unix_epoch(&mut self, unix_at_zero: Duration) {
+        self.unix_epoch = Some(unix_at_zero);
+    }
+
+    /// The stored mission and AUTO's progress.
+    pub fn mission(&self) -> &Mission {
+        &self.mission
+    }
+
+    /// The origin of the global frame, if set.
+    pub fn origin(&self) -> Option<geo::Origin> {
+        self.origin
+    }
+
+    /// Whether a PARAM_SET is waiting for its certificate.
+    pub fn certifying(&self) -> bool {
+        self.pending_set.is_some()
     }
 
     /// The parameters in force.
@@ -266,6 +338,10 @@ impl Vehicle {
             sample,
             at: self.now,
         });
+        if self.home.is_none() {
+            self.home = Some(Vector3::new(sample.eta[0], sample.eta[1], sample.eta[2]));
+        }
+        self.mission_on_sample(&sample);
         self.control_step(&sample);
     }
 
@@ -303,6 +379,37 @@ impl Vehicle {
                 let _ = self.set_mode_number(m.custom_mode);
             }
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(m) => self.handle_local_target(m),
+            MavMessage::SET_POSITION_TARGET_GLOBAL_INT(m) => self.handle_global_target(m),
+            MavMessage::SET_GPS_GLOBAL_ORIGIN(m) => self.handle_set_origin(m),
+            MavMessage::REQUEST_DATA_STREAM(m) => self.handle_request_data_stream(m),
+            MavMessage::PARAM_REQUEST_LIST(m) => self.handle_param_request_list(m),
+            MavMessage::PARAM_REQUEST_READ(m) => self.handle_param_request_read(m),
+            MavMessage::PARAM_SET(m) => self.handle_param_set(m),
+            MavMessage::FILE_TRANSFER_PROTOCOL(m) => self.handle_ftp(header, m),
+            MavMessage::MISSION_COUNT(m) => self.handle_mission_count(header, m),
+            MavMessage::MISSION_ITEM_INT(m) => self.handle_mission_item_int(header, m),
+            MavMessage::MISSION_ITEM(m) => self.handle_mission_item(header, m),
+            MavMessage::MISSION_REQUEST_LIST(m) => self.handle_mission_request_list(header, m),
+            MavMessage::MISSION_REQUEST_INT(m) => self.handle_mission_request(
+                header,
+                (m.target_system, m.target_component),
+                m.seq,
+                m.mission_type,
+                true,
+            ),
+            MavMessage::MISSION_REQUEST(m) => self.handle_mission_request(
+                header,
+                (m.target_system, m.target_component),
+                m.seq,
+                m.mission_type,
+                false,
+            ),
+            MavMessage::MISSION_CLEAR_ALL(m) => self.handle_mission_clear_all(header, m),
+            MavMessage::MISSION_SET_CURRENT(m) if for_us(m.target_system, m.target_component) => {
+                if let Err(r) = self.set_mission_current(m.seq) {
+                    self.say(MavSeverity::MAV_SEVERITY_WARNING, &r);
+                }
+            }
             MavMessage::TIMESYNC(t) if t.tc1 == 0 => self.answer_timesync(Dest::Gcs, t),
             MavMessage::TIMESYNC(t) => {
                 // A reply to our own request: ts1 is our clock in ns.
@@ -326,28 +433,51 @@ impl Vehicle {
         self.send(dest, reply);
     }
 
-    fn handle_local_target(&mut self, m: &SET_POSITION_TARGET_LOCAL_NED_DATA) {
-        if m.target_system != SYSTEM_ID {
+    /// The preconditions of a ground-station target (our system, GUIDED, armed), said if not met.
+    fn guided_target_allowed(&mut self, target_system: u8) -> bool {
+        if target_system != SYSTEM_ID {
             self.refuse_target(&format!(
-                "target for system {} ignored (we are {SYSTEM_ID})",
-                m.target_system
+                "target for system {target_system} ignored (we are {SYSTEM_ID})"
             ));
-            return;
+            return false;
         }
         if self.mode != Mode::Guided {
             self.refuse_target(&format!("not in GUIDED (mode {})", self.mode.name()));
-            return;
+            return false;
         }
         if !self.armed {
             self.refuse_target("not armed");
+            return false;
+        }
+        true
+    }
+
+    /// The yaw a target keeps when it leaves yaw out: the active target's, else the heading.
+    fn default_yaw(&self) -> f64 {
+        self.target
+            .map(|t| t.yaw)
+            .or(self.fresh_state().map(|s| s.eta[5]))
+            .unwrap_or(0.0)
+    }
+
+    fn handle_global_target(&mut self, m: &SET_POSITION_TARGET_GLOBAL_INT_DATA) {
+        if !self.guided_target_allowed(m.target_system) {
+            return;
+        }
+        match target::global_target(m, self.origin.as_ref(), self.default_yaw()) {
+            Ok(t) => {
+                let _ = self.propose_target(t, "SET_POSITION_TARGET_GLOBAL_INT");
+            }
+            Err(reason) => self.refuse_target(&reason),
+        }
+    }
+
+    fn handle_local_target(&mut self, m: &SET_POSITION_TARGET_LOCAL_NED_DATA) {
+        if !self.guided_target_allowed(m.target_system) {
             return;
         }
         let state = self.fresh_state();
-        let default_yaw = self
-            .target
-            .map(|t| t.yaw)
-            .or(state.map(|s| s.eta[5]))
-            .unwrap_or(0.0);
+        let default_yaw = self.default_yaw();
         match target::local_target(m, state.as_ref().map(|s| &s.eta), default_yaw) {
             Ok(t) => {
                 let _ = self.propose_target(t, "SET_POSITION_TARGET");
@@ -388,7 +518,16 @@ impl Vehicle {
                 format!("Mode {} needs pilot input: not offered", mode.name()),
             ));
         }
+        if mode == Mode::Auto && !self.mission.flyable() {
+            return Err((
+                MavResult::MAV_RESULT_DENIED,
+                "Mode AUTO: no mission (upload waypoints first)".into(),
+            ));
+        }
         if mode == self.mode {
+            if mode == Mode::Auto && self.mission.progress() == Progress::Paused {
+                self.start_mission(); // resume a paused mission
+            }
             return Ok(());
         }
         if mode.is_position_controlled() {
@@ -423,6 +562,11 @@ impl Vehicle {
             MavSeverity::MAV_SEVERITY_INFO,
             &format!("Mode {}", mode.name()),
         );
+        if mode == Mode::Auto {
+            self.start_mission();
+        } else {
+            self.stop_mission();
+        }
         Ok(())
     }
 
@@ -453,6 +597,9 @@ impl Vehicle {
             });
             self.target = None;
             let _ = self.propose_target(t, "arming hold");
+            if self.mode == Mode::Auto {
+                self.start_mission();
+            }
         }
         Ok(())
     }
@@ -463,163 +610,10 @@ impl Vehicle {
     pub fn tick(&mut self, now: Duration) {
         self.now = self.now.max(now);
         self.check_failsafes();
+        self.mission_tick();
         for id in self.scheduler.due(self.now) {
             self.emit_stream(id);
         }
-    }
-
-    fn emit_stream(&mut self, id: u32) {
-        let t = self.time_boot_ms();
-        match id {
-            ids::HEARTBEAT => {
-                let hb = self.heartbeat();
-                self.send(Dest::Gcs, hb.clone());
-                self.send(Dest::Plant, hb);
-            }
-            ids::TIMESYNC => {
-                let req = MavMessage::TIMESYNC(TIMESYNC_DATA {
-                    tc1: 0,
-                    ts1: self.now.as_nanos() as i64,
-                    target_system: 0,
-                    target_component: 0,
-                });
-                self.send(Dest::Gcs, req);
-            }
-            ids::SYS_STATUS => {
-                let m = self.sys_status();
-                self.send(Dest::Gcs, m);
-            }
-            ids::ATTITUDE => {
-                if let Some(l) = self.latest {
-                    let (e, n) = (l.sample.eta, l.sample.nu);
-                    self.send(
-                        Dest::Gcs,
-                        MavMessage::ATTITUDE(ATTITUDE_DATA {
-                            time_boot_ms: t,
-                            roll: e[3] as f32,
-                            pitch: e[4] as f32,
-                            yaw: e[5] as f32,
-                            rollspeed: n[3] as f32,
-                            pitchspeed: n[4] as f32,
-                            yawspeed: n[5] as f32,
-                        }),
-                    );
-                }
-            }
-            ids::LOCAL_POSITION_NED => {
-                if let Some(l) = self.latest {
-                    let e = l.sample.eta;
-                    let v = l.sample.eta_dot();
-                    self.send(
-                        Dest::Gcs,
-                        MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
-                            time_boot_ms: t,
-                            x: e[0] as f32,
-                            y: e[1] as f32,
-                            z: e[2] as f32,
-                            vx: v[0] as f32,
-                            vy: v[1] as f32,
-                            vz: v[2] as f32,
-                        }),
-                    );
-                }
-            }
-            ids::POSITION_TARGET_LOCAL_NED => self.echo_target(),
-            ids::NAMED_VALUE_FLOAT => {
-                let mut figures = Vec::new();
-                if let Some(d) = self.delay.delay() {
-                    figures.push(("DELAY_MS", (d * 1e3) as f32));
-                }
-                if let Some(r) = self.delay.rate() {
-                    figures.push(("DELAY_RATE", r as f32));
-                }
-                if let Some(r) = self.gcs_rtt {
-                    figures.push(("GCS_RTT_MS", (r * 1e3) as f32));
-                }
-                figures.push(("STALE_CNT", self.counters.stale_samples as f32));
-                for (name, value) in figures {
-                    self.send(
-                        Dest::Gcs,
-                        MavMessage::NAMED_VALUE_FLOAT(NAMED_VALUE_FLOAT_DATA {
-                            time_boot_ms: t,
-                            value,
-                            name: name.into(),
-                        }),
-                    );
-                }
-            }
-            _ => {}
-        }
-    }
-
-    /// POSITION_TARGET_LOCAL_NED for the active target (nothing when there is none).
-    fn echo_target(&mut self) {
-        if let Some(tg) = self.target {
-            let mask = PositionTargetTypemask::from_bits_truncate(0x09F8);
-            let m = MavMessage::POSITION_TARGET_LOCAL_NED(POSITION_TARGET_LOCAL_NED_DATA {
-                time_boot_ms: self.time_boot_ms(),
-                x: tg.position.x as f32,
-                y: tg.position.y as f32,
-                z: tg.position.z as f32,
-                yaw: tg.yaw as f32,
-                type_mask: mask,
-                coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
-                ..Default::default()
-            });
-            self.send(Dest::Gcs, m);
-        }
-    }
-
-    fn heartbeat(&self) -> MavMessage {
-        let status = if self.in_failsafe() {
-            MavState::MAV_STATE_CRITICAL
-        } else if self.armed {
-            MavState::MAV_STATE_ACTIVE
-        } else {
-            MavState::MAV_STATE_STANDBY
-        };
-        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-            custom_mode: self.mode.custom_mode(),
-            mavtype: MavType::MAV_TYPE_SUBMARINE,
-            autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
-            base_mode: self.mode.base_mode(self.armed),
-            system_status: status,
-            mavlink_version: 3,
-        })
-    }
-
-    fn sys_status(&self) -> MavMessage {
-        let sensors = MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_GYRO
-            | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-            | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
-            | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
-            | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS;
-        let mut health = sensors;
-        if self.fresh_state().is_none() {
-            health.remove(
-                MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_GYRO
-                    | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE,
-            );
-        }
-        if self.in_failsafe() {
-            health.remove(
-                MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
-                    | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL,
-            );
-        }
-        MavMessage::SYS_STATUS(SYS_STATUS_DATA {
-            onboard_control_sensors_present: sensors,
-            onboard_control_sensors_enabled: sensors,
-            onboard_control_sensors_health: health,
-            load: 0,
-            voltage_battery: u16::MAX,
-            current_battery: -1,
-            battery_remaining: -1,
-            drop_rate_comm: 0,
-            errors_comm: self.counters.stale_samples.min(u64::from(u16::MAX)) as u16,
-            errors_count1: self.counters.bad_samples.min(u64::from(u16::MAX)) as u16,
-            ..Default::default()
-        })
     }
 
     // ---------------------------------------------------------------- failsafes
@@ -737,3 +731,21 @@ impl Vehicle {
         );
     }
 }
+
+/// Whether a message for (system, component) is for us: our ids, or broadcast (0).
+fn for_us(system: u8, component: u8) -> bool {
+    for_us_system(system) && (component == COMPONENT_ID || component == 0)
+}
+
+/// Whether a message for `system` (no component field) is for us.
+fn for_us_system(system: u8) -> bool {
+    system == SYSTEM_ID || system == 0
+}
+
+/// Who sent a message: (system, component).
+fn sender(h: &MavHeader) -> (u8, u8) {
+    (h.system_id as u8, h.component_id)
+}
+
+#[cfg(test)]
+mod tests;

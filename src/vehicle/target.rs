@@ -1,14 +1,17 @@
-//! Turning SET_POSITION_TARGET_LOCAL_NED into a target candidate: frames, masks, bad fields.
+//! Turning SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT into a target candidate: frames, masks,
+//! bad fields, the global origin.
 //! Nothing here decides whether a target is flown; that is the acceptance point's job.
 
 // Ground stations still send superseded forms (SET_MODE, BODY_NED frames, old requests):
 // accepting them is the point, so their deprecation is expected here.
 #![allow(deprecated)]
 
+use super::geo::{alt_ref, Origin};
 use crate::control::Target;
 use crate::model::wrap_angle;
 use mavlink::dialects::common::{
-    MavFrame, PositionTargetTypemask, SET_POSITION_TARGET_LOCAL_NED_DATA,
+    MavFrame, PositionTargetTypemask, SET_POSITION_TARGET_GLOBAL_INT_DATA,
+    SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
 use nalgebra::{Vector3, Vector6};
 
@@ -22,15 +25,10 @@ fn ignored_motion_bits() -> PositionTargetTypemask {
         | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AZ_IGNORE
 }
 
-/// Reads a local-frame position target relative to the current pose `eta` and the yaw to use
-/// when the message leaves yaw out (`default_yaw`). Errors say why, in a STATUSTEXT-sized text.
-pub fn local_target(
-    m: &SET_POSITION_TARGET_LOCAL_NED_DATA,
-    eta: Option<&Vector6<f64>>,
-    default_yaw: f64,
-) -> Result<Target, String> {
+/// Checks a position-target type mask: x, y and z together, no velocity, acceleration or
+/// yaw-rate targets. Returns whether yaw is given.
+fn check_mask(mask: PositionTargetTypemask, yaw_rate: f32) -> Result<bool, String> {
     use PositionTargetTypemask as T;
-    let mask = m.type_mask;
     let pos_bits = [
         T::POSITION_TARGET_TYPEMASK_X_IGNORE,
         T::POSITION_TARGET_TYPEMASK_Y_IGNORE,
@@ -49,17 +47,57 @@ pub fn local_target(
             mask.bits()
         ));
     }
-    if mask.contains(T::POSITION_TARGET_TYPEMASK_FORCE_SET) {
-        return Err(format!(
-            "type_mask 0x{:04X}: force targets unsupported",
-            mask.bits()
-        ));
-    }
+    // FORCE_SET only says how accelerations are meant, and they are always ignored here: QGC's
+    // "change altitude" sends 0xFFF8 with the bit set, ArduPilot flies it, and so do we.
     let use_yaw = !mask.contains(T::POSITION_TARGET_TYPEMASK_YAW_IGNORE);
     let rate_used = !mask.contains(T::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE);
-    if rate_used && m.yaw_rate != 0.0 {
+    if rate_used && yaw_rate != 0.0 {
         return Err("yaw_rate targets unsupported".into());
     }
+    Ok(use_yaw)
+}
+
+/// Reads SET_POSITION_TARGET_GLOBAL_INT into a local target through `origin` (refused without
+/// one). Frames: GLOBAL(_INT) with MSL altitude, GLOBAL_RELATIVE_ALT(_INT) with altitude above
+/// the surface; a depth is a negative altitude.
+pub fn global_target(
+    m: &SET_POSITION_TARGET_GLOBAL_INT_DATA,
+    origin: Option<&Origin>,
+    default_yaw: f64,
+) -> Result<Target, String> {
+    let use_yaw = check_mask(m.type_mask, m.yaw_rate)?;
+    let Some(r) = alt_ref(m.coordinate_frame) else {
+        return Err(format!("frame {:?} unsupported", m.coordinate_frame));
+    };
+    let origin = origin.ok_or("no global origin: send SET_GPS_GLOBAL_ORIGIN first")?;
+    if use_yaw && !m.yaw.is_finite() {
+        return Err("target has a NaN or infinite field".into());
+    }
+    let position = origin.to_local(
+        f64::from(m.lat_int) * 1e-7,
+        f64::from(m.lon_int) * 1e-7,
+        f64::from(m.alt),
+        r,
+    )?;
+    let yaw = if use_yaw {
+        f64::from(m.yaw)
+    } else {
+        default_yaw
+    };
+    Ok(Target {
+        position,
+        yaw: wrap_angle(yaw),
+    })
+}
+
+/// Reads a local-frame position target relative to the current pose `eta` and the yaw to use
+/// when the message leaves yaw out (`default_yaw`). Errors say why, in a STATUSTEXT-sized text.
+pub fn local_target(
+    m: &SET_POSITION_TARGET_LOCAL_NED_DATA,
+    eta: Option<&Vector6<f64>>,
+    default_yaw: f64,
+) -> Result<Target, String> {
+    let use_yaw = check_mask(m.type_mask, m.yaw_rate)?;
     let p = Vector3::new(f64::from(m.x), f64::from(m.y), f64::from(m.z));
     if !p.iter().all(|x| x.is_finite()) || (use_yaw && !m.yaw.is_finite()) {
         return Err("target has a NaN or infinite field".into());
@@ -195,6 +233,50 @@ mod tests {
         )
         .unwrap();
         assert!((t.position.z - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn global_targets_need_an_origin_and_convert() {
+        let m = SET_POSITION_TARGET_GLOBAL_INT_DATA {
+            lat_int: 473_977_428,
+            lon_int: 85_455_938,
+            alt: -1.5,
+            type_mask: PositionTargetTypemask::from_bits_truncate(0x0DF8),
+            coordinate_frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            target_system: 1,
+            ..Default::default()
+        };
+        let e = global_target(&m, None, 0.0).unwrap_err();
+        assert!(e.contains("origin"), "{e}");
+        let o = Origin::from_int(473_977_418, 85_455_938, 0).unwrap();
+        let t = global_target(&m, Some(&o), 0.3).unwrap();
+        assert!(
+            (t.position - Vector3::new(0.1113, 0.0, 1.5)).norm() < 1e-3,
+            "{}",
+            t.position
+        );
+        assert_eq!(t.yaw, 0.3);
+        let msl = SET_POSITION_TARGET_GLOBAL_INT_DATA {
+            coordinate_frame: MavFrame::MAV_FRAME_GLOBAL_INT,
+            alt: -3.0,
+            ..m
+        };
+        let t = global_target(&msl, Some(&o), 0.0).unwrap();
+        assert!((t.position.z - 3.0).abs() < 1e-6);
+        let terrain = SET_POSITION_TARGET_GLOBAL_INT_DATA {
+            coordinate_frame: MavFrame::MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
+            ..m
+        };
+        assert!(global_target(&terrain, Some(&o), 0.0)
+            .unwrap_err()
+            .contains("unsupported"));
+        let partial = SET_POSITION_TARGET_GLOBAL_INT_DATA {
+            type_mask: PositionTargetTypemask::from_bits_truncate(0x0DFC),
+            ..m
+        };
+        assert!(global_target(&partial, Some(&o), 0.0)
+            .unwrap_err()
+            .contains("x, y and z"));
     }
 
     #[test]

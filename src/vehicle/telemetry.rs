@@ -21,6 +21,32 @@ pub mod ids {
     pub const NAMED_VALUE_FLOAT: u32 = 251;
     /// TIMESYNC (requests towards the ground station, for its round trip).
     pub const TIMESYNC: u32 = 111;
+    /// SYSTEM_TIME.
+    pub const SYSTEM_TIME: u32 = 2;
+    /// SCALED_PRESSURE (depth as water pressure).
+    pub const SCALED_PRESSURE: u32 = 29;
+    /// GLOBAL_POSITION_INT (needs an origin).
+    pub const GLOBAL_POSITION_INT: u32 = 33;
+    /// SERVO_OUTPUT_RAW (thrusters as PWM).
+    pub const SERVO_OUTPUT_RAW: u32 = 36;
+    /// MISSION_CURRENT.
+    pub const MISSION_CURRENT: u32 = 42;
+    /// GPS_GLOBAL_ORIGIN.
+    pub const GPS_GLOBAL_ORIGIN: u32 = 49;
+    /// NAV_CONTROLLER_OUTPUT (distance and bearing to the target).
+    pub const NAV_CONTROLLER_OUTPUT: u32 = 62;
+    /// VFR_HUD.
+    pub const VFR_HUD: u32 = 74;
+    /// POSITION_TARGET_GLOBAL_INT (needs an origin).
+    pub const POSITION_TARGET_GLOBAL_INT: u32 = 87;
+    /// AUTOPILOT_VERSION.
+    pub const AUTOPILOT_VERSION: u32 = 148;
+    /// HOME_POSITION.
+    pub const HOME_POSITION: u32 = 242;
+    /// EXTENDED_SYS_STATE.
+    pub const EXTENDED_SYS_STATE: u32 = 245;
+    /// PROTOCOL_VERSION.
+    pub const PROTOCOL_VERSION: u32 = 300;
 }
 
 /// When each stream is due next.
@@ -43,6 +69,11 @@ impl Scheduler {
     /// The interval of message `id`, if it streams.
     pub fn interval(&self, id: u32) -> Option<Duration> {
         self.streams.get(&id).map(|(p, _)| *p)
+    }
+
+    /// Every stream and its interval.
+    pub fn all(&self) -> impl Iterator<Item = (u32, Duration)> + '_ {
+        self.streams.iter().map(|(id, (p, _))| (*id, *p))
     }
 
     /// The message ids due at `now`; each is rescheduled one period later (without piling up

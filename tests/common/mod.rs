@@ -187,6 +187,18 @@ impl Gcs {
         .await
     }
 
+    /// Waits until the bridge streams DELAY_RATE: the certificate decides targets only once the
+    /// link's delay and its rate are measured.
+    pub async fn wait_delay_measured(&mut self) {
+        self.wait_for(Duration::from_secs(10), "DELAY_RATE", |m| match m {
+            MavMessage::NAMED_VALUE_FLOAT(n) => {
+                (n.name.to_str().ok() == Some("DELAY_RATE")).then_some(())
+            }
+            _ => None,
+        })
+        .await;
+    }
+
     /// Arms and switches to GUIDED, asserting both are accepted.
     pub async fn arm_guided(&mut self) {
         // The vehicle needs fresh state before it arms: wait for a position report first.

@@ -1,0 +1,802 @@
+//! The link's security layer: MAVLink 2 signing and a ground-station allow-list, applied inside
+//! the link so that the vehicle only ever sees admitted messages and everything sent is signed.
+//!
+//! # Policy
+//!
+//! Every inbound message falls in one of two classes ([`classify`]):
+//!
+//! - **Read-only** ([`Class::ReadOnly`]): PARAM_REQUEST_READ, PARAM_REQUEST_LIST,
+//!   MISSION_REQUEST_LIST, MISSION_REQUEST, MISSION_REQUEST_INT, RADIO_STATUS and a TIMESYNC
+//!   *request* (`tc1 == 0`). They only make the vehicle answer, so they pass unsigned and from
+//!   any system id: a ground station that is not (yet) signing can still read, and telemetry
+//!   still flows to systems outside the allow-list.
+//! - **State-changing** ([`Class::Changing`]): everything else, deny-by-default. That covers
+//!   COMMAND_LONG/COMMAND_INT (all commands, even the ones that only request a message: one
+//!   rule for one message type), SET_POSITION_TARGET_*, SET_MODE, PARAM_SET, MISSION_* uploads
+//!   and clears, SET_GPS_GLOBAL_ORIGIN, REQUEST_DATA_STREAM (it changes stream rates, i.e. link
+//!   load), SETUP_SIGNING, a TIMESYNC *reply* (it feeds the RTT estimate) and HEARTBEAT: a
+//!   ground station's heartbeat keeps the GCS failsafe quiet, so a spoofed one must not count.
+//!
+//! With signing on (a key from a file, or from SETUP_SIGNING):
+//! - a state-changing message must carry a valid signature, or it is refused and counted
+//!   ([`SecurityCounters::unsigned_refused`]);
+//! - any signed frame whose signature does not match the key is refused
+//!   ([`SecurityCounters::bad_signature`]), whatever its class;
+//! - a validly signed frame whose timestamp is not newer than the last one seen on its stream
+//!   `(link id, system id, component id)`, or that opens a new stream more than a minute behind
+//!   our clock, is a replay and is refused ([`SecurityCounters::replayed`]);
+//! - every frame sent on the link is signed ([`Security::outgoing`]); a frame that cannot be
+//!   signed (not exactly one MAVLink 2 frame) is dropped rather than sent unsigned.
+//!
+//! With an allow-list, state-changing messages from other system ids are dropped and counted
+//! ([`SecurityCounters::not_allowed`]); read-only ones still pass.
+//!
+//! SETUP_SIGNING (addressed to our system id) is consumed here and never reaches the vehicle.
+//! While signing is off it is accepted from an allowed ground station and turns signing on (as
+//! ArduPilot does); while signing is on only a validly signed one changes the key, and an
+//! all-zero key turns signing off. A key from SETUP_SIGNING lives in memory only: a restarted
+//! bridge comes back with the key from its file, or unsigned.
+//!
+//! Refusals are silent on the wire (no COMMAND_ACK: an answer to every spoofed packet would be
+//! an amplifier) and logged at most once a second. The key is never logged, printed by `Debug`
+//! or sent anywhere.
+
+use super::Inbound;
+use mavlink::consts::{self, v2};
+use mavlink::dialects::common::{MavMessage, SETUP_SIGNING_DATA};
+use mavlink::{MAVLinkV2MessageRaw, Message as _, SigningConfig, SigningData};
+use std::borrow::Cow;
+use std::collections::{BTreeSet, HashMap};
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::{Duration, Instant, SystemTime};
+
+/// Length of a MAVLink 2 signing key (bytes).
+pub const KEY_LEN: usize = 32;
+
+/// A new stream whose first timestamp is this far behind our clock is a replay (10 us units:
+/// one minute, as the MAVLink signing spec says).
+const NEW_STREAM_WINDOW: u64 = 60 * 100_000;
+
+/// At most one refusal line in the log per this period (the counters count them all).
+const LOG_EVERY: Duration = Duration::from_secs(1);
+
+/// At most this many signed streams are remembered; past it the oldest is forgotten (only
+/// validly signed frames create streams, so only key holders can fill it).
+const MAX_STREAMS: usize = 4096;
+
+/// A 32-byte MAVLink 2 signing key. Its `Debug` is redacted and it is zeroed when dropped.
+#[derive(Clone, PartialEq, Eq)]
+pub struct SigningKey([u8; KEY_LEN]);
+
+impl fmt::Debug for SigningKey {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("SigningKey(<redacted>)")
+    }
+}
+
+impl Drop for SigningKey {
+    fn drop(&mut self) {
+        for b in self.0.iter_mut() {
+            // SAFETY: `b` is a valid, aligned, exclusive reference into our own array; the
+            // volatile write only keeps the compiler from eliding the zeroing.
+            unsafe { std::ptr::write_volatile(b, 0) };
+        }
+    }
+}
+
+/// Why key material could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum KeyFormatError {
+    /// Neither 32 raw bytes nor 64 hex digits.
+    #[error("expected 32 raw bytes or 64 hex digits, found {0} bytes")]
+    Length(usize),
+    /// 64 characters, but not all hex digits.
+    #[error("64 characters but not all hex digits")]
+    NotHex,
+    /// The all-zero key means "signing off" in SETUP_SIGNING and cannot be a key.
+    #[error("the all-zero key turns signing off and cannot be used as a key")]
+    Zero,
+}
+
+/// A key file that could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum KeyError {
+    /// The file could not be read.
+    #[error("signing key file {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The file's contents are not a key.
+    #[error("signing key file {path}: {source}")]
+    Format {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        source: KeyFormatError,
+    },
+}
+
+impl SigningKey {
+    /// A key from its 32 bytes (the all-zero key is allowed here: SETUP_SIGNING uses it).
+    pub fn from_bytes(bytes: [u8; KEY_LEN]) -> Self {
+        Self(bytes)
+    }
+
+    /// Parses key material: exactly 32 raw bytes, or 64 hex digits (surrounding whitespace
+    /// ignored). The all-zero key is refused.
+    pub fn parse(contents: &[u8]) -> Result<Self, KeyFormatError> {
+        let mut key = [0u8; KEY_LEN];
+        if contents.len() == KEY_LEN {
+            key.copy_from_slice(contents);
+        } else {
+            let text = contents.trim_ascii();
+            if text.len() != 2 * KEY_LEN {
+                return Err(KeyFormatError::Length(contents.len()));
+            }
+            for (k, pair) in key.iter_mut().zip(text.chunks_exact(2)) {
+                let hi = hex_digit(pair[0]).ok_or(KeyFormatError::NotHex)?;
+                let lo = hex_digit(pair[1]).ok_or(KeyFormatError::NotHex)?;
+                *k = (hi << 4) | lo;
+            }
+        }
+        let key = Self(key);
+        if key.is_zero() {
+            return Err(KeyFormatError::Zero);
+        }
+        Ok(key)
+    }
+
+    /// Reads a key file (see [`SigningKey::parse`]). Warns, without the key, when the file can
+    /// be read by group or others.
+    pub fn from_file(path: &Path) -> Result<Self, KeyError> {
+        let io = |source| KeyError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let mut contents = std::fs::read(path).map_err(io)?;
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            if let Ok(meta) = std::fs::metadata(path) {
+                if meta.permissions().mode() & 0o077 != 0 {
+                    tracing::warn!(
+                        file = %path.display(),
+                        "signing key file is readable by group or others (chmod 600 it)"
+                    );
+                }
+            }
+        }
+        let key = Self::parse(&contents);
+        contents.iter_mut().for_each(|b| *b = 0);
+        key.map_err(|source| KeyError::Format {
+            path: path.to_path_buf(),
+            source,
+        })
+    }
+
+    /// Whether this is the all-zero key ("signing off" in SETUP_SIGNING).
+    pub fn is_zero(&self) -> bool {
+        self.0.iter().all(|&b| b == 0)
+    }
+
+    /// The key bytes. Only for signing code and tests: never log or send them.
+    pub fn expose(&self) -> &[u8; KEY_LEN] {
+        &self.0
+    }
+
+    /// rust-mavlink signing data for an [`Encoder`](super::Encoder) using this key (signs
+    /// outgoing frames as link `link_id`).
+    pub fn signing_data(&self, link_id: u8) -> SigningData {
+        SigningData::from_config(SigningConfig::new(self.0, link_id, true, false))
+    }
+}
+
+fn hex_digit(c: u8) -> Option<u8> {
+    match c {
+        b'0'..=b'9' => Some(c - b'0'),
+        b'a'..=b'f' => Some(c - b'a' + 10),
+        b'A'..=b'F' => Some(c - b'A' + 10),
+        _ => None,
+    }
+}
+
+/// How the security layer of one link is set up.
+#[derive(Debug, Clone)]
+pub struct SecurityConfig {
+    /// Signing key in force from the start (None: signing off until SETUP_SIGNING).
+    pub key: Option<SigningKey>,
+    /// Ground-station system ids allowed to change state (None: any).
+    pub allowed_gcs: Option<BTreeSet<u8>>,
+    /// Whether SETUP_SIGNING is obeyed at all.
+    pub accept_setup_signing: bool,
+    /// Our system id: SETUP_SIGNING must be addressed to it.
+    pub system_id: u8,
+    /// The link id written into our signatures.
+    pub link_id: u8,
+}
+
+impl Default for SecurityConfig {
+    /// Signing off, no allow-list, SETUP_SIGNING obeyed, system 1, link 0.
+    fn default() -> Self {
+        Self {
+            key: None,
+            allowed_gcs: None,
+            accept_setup_signing: true,
+            system_id: 1,
+            link_id: 0,
+        }
+    }
+}
+
+/// Whether a message may change the vehicle's state (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Class {
+    /// Only makes the vehicle answer: passes unsigned and from anyone.
+    ReadOnly,
+    /// May change state: needs a signature when signing is on, and an allowed sender.
+    Changing,
+}
+
+/// The class of a message: an explicit read-only list, everything else state-changing.
+pub fn classify(message: &MavMessage) -> Class {
+    match message {
+        MavMessage::PARAM_REQUEST_READ(_)
+        | MavMessage::PARAM_REQUEST_LIST(_)
+        | MavMessage::MISSION_REQUEST_LIST(_)
+        | MavMessage::MISSION_REQUEST_INT(_)
+        | MavMessage::RADIO_STATUS(_) => Class::ReadOnly,
+        #[allow(deprecated)]
+        MavMessage::MISSION_REQUEST(_) => Class::ReadOnly,
+        MavMessage::TIMESYNC(t) if t.tc1 == 0 => Class::ReadOnly,
+        _ => Class::Changing,
+    }
+}
+
+/// Why an inbound message was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum Refusal {
+    /// A state-changing message without a signature while signing is on.
+    #[error("unsigned")]
+    Unsigned,
+    /// A signature that does not match the key.
+    #[error("bad signature")]
+    BadSignature,
+    /// A valid signature with an old timestamp.
+    #[error("replayed (old timestamp)")]
+    Replay,
+    /// A state-changing message from a system id outside the allow-list.
+    #[error("system id not in the allow-list")]
+    NotAllowed,
+    /// A SETUP_SIGNING that was not obeyed (not for us, refused by config, zero key while off).
+    #[error("SETUP_SIGNING not obeyed")]
+    SetupSigning,
+}
+
+/// What the security layer decided about an inbound message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    /// Deliver it to the vehicle.
+    Admit,
+    /// Handled here (an obeyed SETUP_SIGNING); not delivered.
+    Consumed,
+    /// Dropped and counted.
+    Refused(Refusal),
+}
+
+/// The security layer's counters (a snapshot).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SecurityCounters {
+    /// Messages delivered to the vehicle.
+    pub admitted: u64,
+    /// Of those, messages with a verified signature.
+    pub admitted_signed: u64,
+    /// State-changing messages refused for lack of a signature.
+    pub unsigned_refused: u64,
+    /// Frames refused for a signature that does not match the key.
+    pub bad_signature: u64,
+    /// Validly signed frames refused for an old timestamp.
+    pub replayed: u64,
+    /// State-changing messages refused because the sender is not in the allow-list.
+    pub not_allowed: u64,
+    /// SETUP_SIGNING messages obeyed.
+    pub setup_signing_accepted: u64,
+    /// SETUP_SIGNING messages not obeyed (other than for a missing or bad signature).
+    pub setup_signing_refused: u64,
+    /// Frames signed on the way out.
+    pub signed_sent: u64,
+    /// Outgoing bytes dropped because they could not be signed while signing is on.
+    pub unsignable_dropped: u64,
+}
+
+impl SecurityCounters {
+    /// All refusals together.
+    pub fn refused(&self) -> u64 {
+        self.unsigned_refused
+            + self.bad_signature
+            + self.replayed
+            + self.not_allowed
+            + self.setup_signing_refused
+    }
+}
+
+struct State {
+    key: Option<SigningKey>,
+    /// Our signing clock (10 us since 2015-01-01), never going back: the last timestamp we
+    /// used or accepted.
+    timestamp: u64,
+    /// Last accepted timestamp per (link id, system id, component id), with its insertion order.
+    streams: HashMap<(u8, u32, u8), (u64, u64)>,
+    stream_order: u64,
+    counters: SecurityCounters,
+    last_log: Option<Instant>,
+    suppressed: u64,
+}
+
+/// The security layer of one link, shared by its sending and receiving halves.
+pub struct Security {
+    allowed_gcs: Option<BTreeSet<u8>>,
+    accept_setup_signing: bool,
+    system_id: u8,
+    link_id: u8,
+    state: Mutex<State>,
+}
+
+impl fmt::Debug for Security {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Security")
+            .field("signing", &self.is_signing())
+            .field("allowed_gcs", &self.allowed_gcs)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Security {
+    /// A security layer set up by `config`.
+    pub fn new(config: SecurityConfig) -> Self {
+        Self {
+            allowed_gcs: config.allowed_gcs,
+            accept_setup_signing: config.accept_setup_signing,
+            system_id: config.system_id,
+            link_id: config.link_id,
+            state: Mutex::new(State {
+                key: config.key.filter(|k| !k.is_zero()),
+                timestamp: now_timestamp(),
+                streams: HashMap::new(),
+                stream_order: 0,
+                counters: SecurityCounters::default(),
+                last_log: None,
+                suppressed: 0,
+            }),
+        }
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, State> {
+        // No code holding this lock can panic (no indexing, no unwrap); recover anyway.
+        self.state.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Whether signing is on.
+    pub fn is_signing(&self) -> bool {
+        self.lock().key.is_some()
+    }
+
+    /// A snapshot of the counters.
+    pub fn counters(&self) -> SecurityCounters {
+        self.lock().counters
+    }
+
+    /// Whether `system_id` may change state (always, without an allow-list).
+    pub fn is_allowed(&self, system_id: u32) -> bool {
+        match &self.allowed_gcs {
+            None => true,
+            Some(set) => u8::try_from(system_id).is_ok_and(|s| set.contains(&s)),
+        }
+    }
+
+    /// Decides about one inbound message (and obeys SETUP_SIGNING).
+    pub fn admit(&self, inbound: &Inbound) -> Verdict {
+        let mut st = self.lock();
+        let verdict = self.judge(&mut st, inbound);
+        match verdict {
+            Verdict::Admit => st.counters.admitted += 1,
+            Verdict::Consumed => {}
+            Verdict::Refused(r) => {
+                match r {
+                    Refusal::Unsigned => st.counters.unsigned_refused += 1,
+                    Refusal::BadSignature => st.counters.bad_signature += 1,
+                    Refusal::Replay => st.counters.replayed += 1,
+                    Refusal::NotAllowed => st.counters.not_allowed += 1,
+                    Refusal::SetupSigning => st.counters.setup_signing_refused += 1,
+                }
+                let now = Instant::now();
+                if st
+                    .last_log
+                    .is_none_or(|t| now.duration_since(t) >= LOG_EVERY)
+                {
+                    let suppressed = std::mem::take(&mut st.suppressed);
+                    st.last_log = Some(now);
+                    tracing::warn!(
+                        sysid = inbound.header.system_id,
+                        compid = inbound.header.component_id,
+                        message = inbound.message.message_name(),
+                        reason = %r,
+                        suppressed,
+                        "message refused"
+                    );
+                } else {
+                    st.suppressed += 1;
+                }
+            }
+        }
+        verdict
+    }
+
+    fn judge(&self, st: &mut State, inbound: &Inbound) -> Verdict {
+        let class = classify(&inbound.message);
+        if let Some(key) = st.key.clone() {
+            match v2_raw(&inbound.frame) {
+                Some(raw) if raw.incompatibility_flags() & v2::IFLAG_SIGNED != 0 => {
+                    if let Err(r) = verify(st, &key, &raw) {
+                        return Verdict::Refused(r);
+                    }
+                    st.counters.admitted_signed += 1;
+                }
+                _ if class == Class::Changing => return Verdict::Refused(Refusal::Unsigned),
+                _ => {}
+            }
+        }
+        if class == Class::Changing && !self.is_allowed(inbound.header.system_id) {
+            return Verdict::Refused(Refusal::NotAllowed);
+        }
+        if let MavMessage::SETUP_SIGNING(s) = &inbound.message {
+            return self.setup_signing(st, inbound, s);
+        }
+        Verdict::Admit
+    }
+
+    fn setup_signing(&self, st: &mut State, inbound: &Inbound, s: &SETUP_SIGNING_DATA) -> Verdict {
+        if !self.accept_setup_signing || s.target_system != self.system_id {
+            return Verdict::Refused(Refusal::SetupSigning);
+        }
+        let key = SigningKey::from_bytes(s.secret_key);
+        let sysid = inbound.header.system_id;
+        if key.is_zero() {
+            if st.key.take().is_none() {
+                return Verdict::Refused(Refusal::SetupSigning);
+            }
+            tracing::warn!(sysid, "signing turned off by a signed SETUP_SIGNING");
+        } else {
+            let was_on = st.key.replace(key).is_some();
+            tracing::warn!(
+                sysid,
+                "signing {} by SETUP_SIGNING",
+                if was_on { "key changed" } else { "turned on" }
+            );
+        }
+        // Streams belong to a key; our clock moves on to the sender's if it is ahead.
+        st.streams.clear();
+        st.timestamp = st.timestamp.max(s.initial_timestamp & 0xFFFF_FFFF_FFFF);
+        st.counters.setup_signing_accepted += 1;
+        Verdict::Consumed
+    }
+
+    /// The bytes to send for `frame`: signed when signing is on (`None`: drop it, it cannot be
+    /// signed), unchanged when signing is off.
+    pub fn outgoing<'a>(&self, frame: &'a [u8]) -> Option<Cow<'a, [u8]>> {
+        let mut st = self.lock();
+        let Some(key) = st.key.clone() else {
+            return Some(Cow::Borrowed(frame));
+        };
+        match sign_frame(&mut st, &key, self.link_id, frame) {
+            Some(signed) => {
+                st.counters.signed_sent += 1;
+                Some(Cow::Owned(signed))
+            }
+            None => {
+                st.counters.unsignable_dropped += 1;
+                None
+            }
+        }
+    }
+}
+
+/// Our signing clock now: 10 us units since 2015-01-01 GMT (0 if the clock is before that).
+fn now_timestamp() -> u64 {
+    let now = SystemTime::now()
+        .duration_since(SystemTime::UNIX_EPOCH)
+        .map(|d| d.as_micros())
+        .unwrap_or(0);
+    (now.saturating_sub(1_420_070_400u128 * 1_000_000) / 10) as u64
+}
+
+/// The frame as a raw MAVLink 2 message, if it is one.
+fn v2_raw(frame: &[u8]) -> Option<MAVLinkV2MessageRaw> {
+    if frame.first() != Some(&mavlink::MAV_STX_V2) || frame.len() > consts::MAX_FRAME_SIZE {
+        return None;
+    }
+    let mut buf = [0u8; consts::MAX_FRAME_SIZE];
+    buf[..frame.len()].copy_from_slice(frame);
+    Some(MAVLinkV2MessageRaw::from_bytes_unparsed(buf))
+}
+
+/// Checks a signed frame's signature, then its timestamp against its stream.
+fn verify(st: &mut State, key: &SigningKey, raw: &MAVLinkV2MessageRaw) -> Result<(), Refusal> {
+    let mut sig = [0u8; v2::SIGNATURE_VALUE_SIZE];
+    raw.calculate_signature(key.expose(), &mut sig);
+    if !constant_time_eq(&sig, raw.signature_value()) {
+        return Err(Refusal::BadSignature);
+    }
+    let ts = raw.signature_timestamp();
+    let stream = (raw.signature_link_id(), raw.system_id(), raw.component_id());
+    st.timestamp = st.timestamp.max(now_timestamp());
+    match st.streams.get(&stream) {
+        Some(&(last, _)) if ts <= last => return Err(Refusal::Replay),
+        None if ts.saturating_add(NEW_STREAM_WINDOW) < st.timestamp => return Err(Refusal::Replay),
+        _ => {}
+    }
+    if st.streams.len() >= MAX_STREAMS && !st.streams.contains_key(&stream) {
+        if let Some(oldest) = st
+            .streams
+            .iter()
+            .min_by_key(|(_, &(_, order))| order)
+            .map(|(k, _)| *k)
+        {
+            st.streams.remove(&oldest);
+        }
+    }
+    st.stream_order += 1;
+    let order = st.stream_order;
+    st.streams.insert(stream, (ts, order));
+    st.timestamp = st.timestamp.max(ts);
+    Ok(())
+}
+
+fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
+}
+
+/// Signs one unsigned MAVLink 2 frame (sets the signed flag, recomputes the CRC, appends link
+/// id, timestamp and signature). An already signed frame is re-signed with our key and clock.
+/// `None` when `frame` is not exactly one MAVLink 2 frame.
+fn sign_frame(st: &mut State, key: &SigningKey, link_id: u8, frame: &[u8]) -> Option<Vec<u8>> {
+    const HEADER: usize = 9; // len, incompat, compat, seq, sysid, compid, msgid[3]
+    let (&stx, rest) = frame.split_first()?;
+    if stx != mavlink::MAV_STX_V2 || rest.len() < HEADER + consts::CHECKSUM_SIZE {
+        return None;
+    }
+    let incompat = rest[1];
+    if incompat & !v2::SUPPORTED_IFLAGS != 0 {
+        return None;
+    }
+    let header = if incompat & v2::IFLAG_SYSID32 != 0 {
+        HEADER + 3
+    } else {
+        HEADER
+    };
+    let payload = usize::from(rest[0]);
+    let signature = if incompat & v2::IFLAG_SIGNED != 0 {
+        v2::SIGNATURE_SIZE
+    } else {
+        0
+    };
+    if frame.len() != 1 + header + payload + consts::CHECKSUM_SIZE + signature {
+        return None;
+    }
+    let mut buf = [0u8; consts::MAX_FRAME_SIZE];
+    let body = 1 + header + payload;
+    buf[..body].copy_from_slice(&frame[..body]);
+    buf[2] = incompat | v2::IFLAG_SIGNED;
+    let msgid_at = header - 3 + 1;
+    let msgid = u32::from_le_bytes([buf[msgid_at], buf[msgid_at + 1], buf[msgid_at + 2], 0]);
+    let crc = mavlink::calculate_crc(&buf[1..body], MavMessage::extra_crc(msgid));
+    buf[body..body + 2].copy_from_slice(&crc.to_le_bytes());
+    st.timestamp = st.timestamp.max(now_timestamp());
+    let ts = st.timestamp;
+    st.timestamp += 1;
+    let mut raw = MAVLinkV2MessageRaw::from_bytes_unparsed(buf);
+    *raw.signature_link_id_mut() = link_id;
+    raw.signature_timestamp_bytes_mut()
+        .copy_from_slice(&ts.to_le_bytes()[..v2::SIGNATURE_TIMESTAMP_SIZE]);
+    let mut sig = [0u8; v2::SIGNATURE_VALUE_SIZE];
+    raw.calculate_signature(key.expose(), &mut sig);
+    raw.signature_value_mut().copy_from_slice(&sig);
+    Some(raw.raw_bytes().to_vec())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::{Encoder, FrameDecoder};
+    use mavlink::dialects::common::*;
+    use std::sync::Arc;
+
+    const KEY: [u8; 32] = [7u8; 32];
+
+    fn inbound(frame: &[u8]) -> Inbound {
+        let mut d = FrameDecoder::default();
+        let mut got = d.decode_all(frame);
+        assert_eq!(got.len(), 1, "one frame");
+        got.remove(0).inbound
+    }
+
+    fn arm() -> MavMessage {
+        MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            param1: 1.0,
+            target_system: 1,
+            target_component: 1,
+            ..Default::default()
+        })
+    }
+
+    fn signed_encoder(key: [u8; 32]) -> Encoder {
+        let mut e = Encoder::new(255, 190);
+        e.set_signing(Some(Arc::new(SigningKey::from_bytes(key).signing_data(0))));
+        e
+    }
+
+    fn signing_on() -> Security {
+        Security::new(SecurityConfig {
+            key: Some(SigningKey::from_bytes(KEY)),
+            ..Default::default()
+        })
+    }
+
+    #[test]
+    fn key_parses_hex_and_raw_and_refuses_the_rest() {
+        let hex = "07".repeat(32) + "\n";
+        assert_eq!(SigningKey::parse(hex.as_bytes()).unwrap().expose(), &KEY);
+        assert_eq!(SigningKey::parse(&KEY).unwrap().expose(), &KEY);
+        assert!(matches!(
+            SigningKey::parse(b"abc"),
+            Err(KeyFormatError::Length(3))
+        ));
+        assert!(matches!(
+            SigningKey::parse("zz".repeat(32).as_bytes()),
+            Err(KeyFormatError::NotHex)
+        ));
+        assert!(matches!(
+            SigningKey::parse(&[0u8; 32]),
+            Err(KeyFormatError::Zero)
+        ));
+        let dbg = format!("{:?}", SigningKey::from_bytes(KEY));
+        assert!(!dbg.contains('7'), "{dbg}");
+    }
+
+    #[test]
+    fn signing_on_refuses_unsigned_changes_and_admits_unsigned_reads() {
+        let sec = signing_on();
+        let mut plain = Encoder::new(255, 190);
+        let arm = inbound(&plain.encode(&arm()));
+        assert_eq!(sec.admit(&arm), Verdict::Refused(Refusal::Unsigned));
+        let read = MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA {
+            target_system: 1,
+            target_component: 1,
+        });
+        assert_eq!(sec.admit(&inbound(&plain.encode(&read))), Verdict::Admit);
+        let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA::default());
+        assert_eq!(
+            sec.admit(&inbound(&plain.encode(&hb))),
+            Verdict::Refused(Refusal::Unsigned)
+        );
+        let c = sec.counters();
+        assert_eq!((c.unsigned_refused, c.admitted), (2, 1));
+    }
+
+    #[test]
+    fn right_key_admits_wrong_key_and_replay_are_refused() {
+        let sec = signing_on();
+        let frame = signed_encoder(KEY).encode(&arm());
+        assert_eq!(sec.admit(&inbound(&frame)), Verdict::Admit);
+        assert_eq!(
+            sec.admit(&inbound(&frame)),
+            Verdict::Refused(Refusal::Replay)
+        );
+        let wrong = signed_encoder([8u8; 32]).encode(&arm());
+        assert_eq!(
+            sec.admit(&inbound(&wrong)),
+            Verdict::Refused(Refusal::BadSignature)
+        );
+        let c = sec.counters();
+        assert_eq!((c.admitted_signed, c.replayed, c.bad_signature), (1, 1, 1));
+    }
+
+    #[test]
+    fn a_new_stream_far_in_the_past_is_a_replay() {
+        let sec = signing_on();
+        let mut frame = signed_encoder(KEY).encode(&arm());
+        // Rewrite the timestamp to two minutes ago and re-sign by hand.
+        let mut raw = v2_raw(&frame).unwrap();
+        let old = now_timestamp() - 2 * NEW_STREAM_WINDOW;
+        raw.signature_timestamp_bytes_mut()
+            .copy_from_slice(&old.to_le_bytes()[..6]);
+        let mut sig = [0u8; 6];
+        raw.calculate_signature(&KEY, &mut sig);
+        raw.signature_value_mut().copy_from_slice(&sig);
+        frame = raw.raw_bytes().to_vec();
+        assert_eq!(
+            sec.admit(&inbound(&frame)),
+            Verdict::Refused(Refusal::Replay)
+        );
+    }
+
+    #[test]
+    fn outgoing_frames_are_signed_and_verify_with_the_key() {
+        let sec = signing_on();
+        let mut plain = Encoder::new(1, 1);
+        let frame = plain.encode(&MavMessage::HEARTBEAT(HEARTBEAT_DATA::default()));
+        let signed = sec.outgoing(&frame).unwrap().into_owned();
+        assert_eq!(signed.len(), frame.len() + v2::SIGNATURE_SIZE);
+        let raw = v2_raw(&signed).unwrap();
+        let check = SigningKey::from_bytes(KEY).signing_data(0);
+        assert!(check.verify_signature(&raw));
+        // The frame still decodes (the CRC was recomputed for the new flag).
+        let got = FrameDecoder::default().decode_all(&signed);
+        assert!(got[0].signed);
+        // Garbage and two frames at once are not signed and not sent.
+        assert!(sec.outgoing(&[0xFD, 1, 2]).is_none());
+        let two = [frame.clone(), frame].concat();
+        assert!(sec.outgoing(&two).is_none());
+        assert_eq!(sec.counters().unsignable_dropped, 2);
+        // Signing off: bytes pass unchanged.
+        let off = Security::new(SecurityConfig::default());
+        assert_eq!(&*off.outgoing(&two).unwrap(), &two[..]);
+    }
+
+    #[test]
+    fn setup_signing_turns_signing_on_then_needs_a_signature() {
+        let sec = Security::new(SecurityConfig::default());
+        let setup = |key| {
+            MavMessage::SETUP_SIGNING(SETUP_SIGNING_DATA {
+                initial_timestamp: 0,
+                target_system: 1,
+                target_component: 1,
+                secret_key: key,
+            })
+        };
+        let mut plain = Encoder::new(255, 190);
+        assert_eq!(
+            sec.admit(&inbound(&plain.encode(&setup(KEY)))),
+            Verdict::Consumed
+        );
+        assert!(sec.is_signing());
+        // Unsigned attempts to change or clear the key are refused.
+        assert_eq!(
+            sec.admit(&inbound(&plain.encode(&setup([0; 32])))),
+            Verdict::Refused(Refusal::Unsigned)
+        );
+        assert!(sec.is_signing());
+        // A signed zero key turns signing off.
+        let off = signed_encoder(KEY).encode(&setup([0; 32]));
+        assert_eq!(sec.admit(&inbound(&off)), Verdict::Consumed);
+        assert!(!sec.is_signing());
+        assert_eq!(sec.counters().setup_signing_accepted, 2);
+    }
+
+    #[test]
+    fn allow_list_drops_changes_from_others_but_not_reads() {
+        let sec = Security::new(SecurityConfig {
+            allowed_gcs: Some([255u8].into_iter().collect()),
+            ..Default::default()
+        });
+        let mut other = Encoder::new(42, 190);
+        assert_eq!(
+            sec.admit(&inbound(&other.encode(&arm()))),
+            Verdict::Refused(Refusal::NotAllowed)
+        );
+        let ts = MavMessage::TIMESYNC(TIMESYNC_DATA {
+            tc1: 0,
+            ts1: 5,
+            ..Default::default()
+        });
+        assert_eq!(sec.admit(&inbound(&other.encode(&ts))), Verdict::Admit);
+        let mut ours = Encoder::new(255, 190);
+        assert_eq!(sec.admit(&inbound(&ours.encode(&arm()))), Verdict::Admit);
+        assert_eq!(sec.counters().not_allowed, 1);
+    }
+}

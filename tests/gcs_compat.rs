@@ -1,0 +1,233 @@
+//! Ground-station compatibility with real pymavlink (tests/python/gcs_compat.py) against
+//! `rovbridge sim --lockstep`: parameters (list, set, refusal, re-certification, save into the
+//! TOML with its comments), GLOBAL_INT targets, DO_REPOSITION, a 3-waypoint mission, and the
+//! `--tlog` it leaves, read back by pymavlink's mavlogdump.
+//!
+//! The bridge listens (`--gcs udpin:127.0.0.1:0`) and the script connects to the port from its
+//! ready line, so no port is picked and dropped. Each test works on a scratch copy of
+//! params/bluerov2.toml (with its cached certificates), so saving and re-certifying never touch
+//! the repository. Needs a Python with pymavlink: `$ROVBRIDGE_PYTHON` (set by .ci/run) or
+//! `python3`.
+
+mod common;
+
+use common::*;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+fn python() -> String {
+    std::env::var("ROVBRIDGE_PYTHON").unwrap_or_else(|_| "python3".into())
+}
+
+/// A fresh directory holding a copy of params/bluerov2.toml and the cached certificates.
+fn scratch(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rovbridge-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    for entry in std::fs::read_dir(root().join("params")).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().to_string();
+        if name == "bluerov2.toml" || (name.starts_with("certificate-") && name.ends_with(".json"))
+        {
+            std::fs::copy(&path, dir.join(&name)).unwrap();
+        }
+    }
+    dir
+}
+
+/// Starts `rovbridge sim --lockstep` on `params`, listening for the ground station.
+async fn start(params: &Path, extra: &[&str]) -> (Proc, String) {
+    let mut args = vec![
+        "sim".to_string(),
+        "--params".into(),
+        params.display().to_string(),
+        "--gcs".into(),
+        "udpin:127.0.0.1:0".into(),
+        "--sitl".into(),
+        sitl_bin().display().to_string(),
+        "--lockstep".into(),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let sim = spawn_ready(&rovbridge_bin(), &args).await;
+    let gcs = ready_field(&sim.ready, "gcs");
+    (sim, gcs)
+}
+
+/// Runs the script's `scenario` against the bridge at `gcs`; panics with its output on failure.
+async fn script(scenario: &str, gcs: &str) -> String {
+    let out = tokio::process::Command::new(python())
+        .arg(root().join("tests/python/gcs_compat.py"))
+        .args([scenario, "--connect", &format!("udpout:{gcs}")])
+        .kill_on_drop(true)
+        .output();
+    let out = tokio::time::timeout(Duration::from_secs(400), out)
+        .await
+        .expect("gcs_compat.py finishes")
+        .expect("python runs");
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success() && stdout.contains(&format!("PASS {scenario}")),
+        "gcs_compat.py {scenario} failed:\n{stdout}\n{stderr}"
+    );
+    stdout
+}
+
+/// Stops the bridge with SIGTERM (so it closes its tlog) and waits for it.
+async fn stop(mut sim: Proc) {
+    if let Some(pid) = sim.child.id() {
+        // SAFETY: kill(2) on our own child's pid has no memory-safety preconditions.
+        unsafe { libc::kill(pid as i32, libc::SIGTERM) };
+    }
+    tokio::time::timeout(Duration::from_secs(10), sim.child.wait())
+        .await
+        .expect("rovbridge stops on SIGTERM")
+        .unwrap();
+}
+
+#[tokio::test]
+async fn pymavlink_parameters_round_trip_refuse_recertify_and_save() {
+    let dir = scratch("gcs-params");
+    let params = dir.join("bluerov2.toml");
+    let before = std::fs::read_to_string(&params).unwrap();
+    let (sim, gcs) = start(&params, &[]).await;
+    script("params", &gcs).await;
+    stop(sim).await;
+    let after = std::fs::read_to_string(&params).unwrap();
+    assert!(after.contains("kd = [31.0, 31.0, 30.0, 0.5]"), "{after}");
+    assert!(after.contains("gcs_timeout = 7.0"), "{after}");
+    assert!(
+        after.contains("kp = [60.0, 60.0, 60.0, 1.0]"),
+        "refused values not saved"
+    );
+    for line in before.lines().filter(|l| l.trim_start().starts_with('#')) {
+        assert!(after.contains(line), "comment lost: {line}");
+    }
+    let changed = before
+        .lines()
+        .zip(after.lines())
+        .filter(|(a, b)| a != b)
+        .count();
+    assert_eq!(changed, 2, "only the two saved values change");
+    rovbridge::params::Params::load(&params).expect("the saved file loads");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[tokio::test]
+async fn pymavlink_global_target_reposition_and_mission_with_tlog() {
+    let dir = scratch("gcs-flight");
+    let params = dir.join("bluerov2.toml");
+    let tlog = dir.join("flight.tlog");
+    let tlog_arg = tlog.display().to_string();
+    let (sim, gcs) = start(&params, &["--tlog", &tlog_arg]).await;
+    script("flight", &gcs).await;
+    stop(sim).await;
+
+    // pymavlink's own reader parses the log, both directions included.
+    let out = tokio::process::Command::new(python())
+        .args([
+            "-m",
+            "pymavlink.tools.mavlogdump",
+            "--show-source",
+            "--types",
+        ])
+        .arg("MISSION_ITEM_REACHED,MISSION_COUNT,HEARTBEAT")
+        .arg(&tlog)
+        .output();
+    let out = tokio::time::timeout(Duration::from_secs(60), out)
+        .await
+        .expect("mavlogdump finishes")
+        .expect("python runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let reached = text
+        .lines()
+        .filter(|l| l.contains("MISSION_ITEM_REACHED"))
+        .count();
+    assert_eq!(reached, 3, "{text}");
+    assert!(
+        text.lines()
+            .any(|l| l.contains("MISSION_COUNT") && l.contains("srcSystem=255")),
+        "the ground station's own messages are logged too:\n{text}"
+    );
+    assert!(
+        text.lines()
+            .any(|l| l.contains("HEARTBEAT") && l.contains("srcSystem=1")),
+        "{text}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Runs `rovbridge params ARGS...`; returns (success, stderr).
+async fn params_cli(args: &[&str]) -> (bool, String) {
+    let out = tokio::process::Command::new(rovbridge_bin())
+        .arg("params")
+        .args(args)
+        .current_dir(root())
+        .output();
+    let out = tokio::time::timeout(Duration::from_secs(120), out)
+        .await
+        .expect("rovbridge params finishes")
+        .expect("rovbridge runs");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stderr).to_string(),
+    )
+}
+
+#[tokio::test]
+async fn params_export_and_import_parm_files() {
+    let dir = scratch("parm");
+    let params = dir.join("bluerov2.toml");
+    let p = params.display().to_string();
+    let parm = dir.join("sub.parm");
+    let f = parm.display().to_string();
+    let (ok, err) = params_cli(&["export", &f, "--params", &p]).await;
+    assert!(ok, "{err}");
+    let exported = std::fs::read_to_string(&parm).unwrap();
+    assert!(exported
+        .lines()
+        .any(|l| l.split_whitespace().collect::<Vec<_>>() == ["PD_KP_X", "60"]));
+
+    // Edit two values the ArduPilot way and import them back.
+    let edited: String = exported
+        .lines()
+        .map(|l| match l.split_whitespace().next() {
+            Some("FS_GCS_TIMEOUT") => "FS_GCS_TIMEOUT 8 # longer tether\n".to_string(),
+            Some("PD_KD_Y") => "PD_KD_Y,30\n".to_string(),
+            _ => format!("{l}\n"),
+        })
+        .collect();
+    assert_ne!(edited, exported);
+    std::fs::write(&parm, &edited).unwrap();
+    let before = std::fs::read_to_string(&params).unwrap();
+    let (ok, err) = params_cli(&["import", &f, "--params", &p]).await;
+    assert!(ok, "{err}");
+    assert!(
+        err.contains("PD_KD_Y") && err.contains("FS_GCS_TIMEOUT"),
+        "{err}"
+    );
+    let after = std::fs::read_to_string(&params).unwrap();
+    assert!(after.contains("kd = [31.0, 30.0, 31.0, 0.5]"), "{after}");
+    assert!(after.contains("gcs_timeout = 8.0"), "{after}");
+    for line in before.lines().filter(|l| l.trim_start().starts_with('#')) {
+        assert!(after.contains(line), "comment lost: {line}");
+    }
+
+    // Refusals leave the file alone: a bad value, an unknown name, an uncertifiable gain.
+    for (text, why) in [
+        ("PD_KP_X -1\n", "control.kp[0]"),
+        ("NOT_A_PARAM 1\n", "unknown parameter"),
+        ("PD_KP_YAW 4\n", "uncertifiable"),
+    ] {
+        std::fs::write(&parm, text).unwrap();
+        let (ok, err) = params_cli(&["import", &f, "--params", &p]).await;
+        assert!(!ok && err.contains(why), "{text}: {err}");
+        assert_eq!(std::fs::read_to_string(&params).unwrap(), after);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
