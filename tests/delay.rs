@@ -169,3 +169,27 @@ fn lossy_reordering_link_still_flies_and_never_applies_a_stale_command() {
         "bridge saw no stale sample"
     );
 }
+
+#[test]
+fn no_sample_for_longer_than_d2_plus_margin_is_a_delay_violation() {
+    let mut l = Loop::new(&params_with("const:10"));
+    l.arm_guided();
+    assert!(!l.bridge.in_failsafe());
+    // The vehicle goes quiet for 0.4 s (d2 = 0.2 s): only the bridge's clock moves.
+    let t0 = std::time::Duration::from_nanos(l.sim.now());
+    for k in 1..=40 {
+        l.bridge.tick(t0 + std::time::Duration::from_millis(10 * k));
+    }
+    assert!(l.bridge.in_failsafe(), "a 0.4 s gap raised no failsafe");
+    let texts: Vec<String> = l
+        .bridge
+        .drain()
+        .filter_map(|(_, m)| match m {
+            mavlink::dialects::common::MavMessage::STATUSTEXT(s) => {
+                Some(String::from_utf8_lossy(&s.text[..]).to_string())
+            }
+            _ => None,
+        })
+        .collect();
+    assert!(texts.iter().any(|t| t.contains("no state")), "{texts:?}");
+}

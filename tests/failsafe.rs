@@ -98,8 +98,10 @@ fn plant_link_lost_refuses_targets_and_the_vehicle_zeroes_thrust() {
     let refusal = l.bridge.propose_target(target(2.0), "test").unwrap_err();
     assert!(refusal.contains("plant link lost"), "{refusal}");
     l.bridge.drain().for_each(drop);
-    // Samples again: the failsafe clears and targets are taken again.
-    let t = l.now() + 2.5;
+    // Samples again: the failsafes clear (the delay one after `delay_clear` inside its bounds,
+    // counted on the bridge's clock, which ran 2 s ahead during the silence) and targets are
+    // taken again.
+    let t = l.now() + 5.0;
     l.run_until(t, |_| false);
     assert!(!l.bridge.in_failsafe(), "plant link failsafe did not clear");
     l.bridge.propose_target(target(2.0), "test").unwrap();

@@ -34,6 +34,13 @@ pub enum Violation {
         /// The bound (s/s).
         mu2: f64,
     },
+    /// No state sample for longer than d2 plus a margin: the force in force is older than d2.
+    NoSample {
+        /// Time since the last sample arrived (s).
+        gap: f64,
+        /// The limit, d2 plus the margin (s).
+        limit: f64,
+    },
     /// d_dot < mu1.
     RateBelowMu1 {
         /// Measured rate (s/s).
@@ -53,6 +60,12 @@ impl std::fmt::Display for Violation {
                 write!(f, "delay {:.1}ms < d1 {:.1}ms", delay * 1e3, d1 * 1e3)
             }
             Self::RateAboveMu2 { rate, mu2 } => write!(f, "delay rate {rate:.3} > mu2 {mu2:.3}"),
+            Self::NoSample { gap, limit } => write!(
+                f,
+                "no state for {:.0}ms > d2 + margin {:.0}ms",
+                gap * 1e3,
+                limit * 1e3
+            ),
             Self::RateBelowMu1 { rate, mu1 } => write!(f, "delay rate {rate:.3} < mu1 {mu1:.3}"),
         }
     }
@@ -68,6 +81,10 @@ pub struct DelayMonitor {
     last_origin: Option<Stamp>,
     rate: Option<f64>,
 }
+
+/// Margin (s) on top of d2 before a gap between state samples counts as a delay violation: two
+/// sample periods at 20 Hz, so one lost sample is not a violation.
+pub const SAMPLE_GAP_MARGIN_S: f64 = 0.1;
 
 /// Fewest points, and shortest span (s), for a rate estimate.
 const MIN_POINTS: usize = 10;
@@ -168,6 +185,13 @@ impl DelayMonitor {
         None
     }
 
+    /// The violation of a sample gap: `gap` seconds without a state sample is more than d2 plus
+    /// [`SAMPLE_GAP_MARGIN_S`], so the force in force is older than the certificate allows.
+    pub fn gap_violation(&self, gap: f64) -> Option<Violation> {
+        let limit = self.bounds.d2 + SAMPLE_GAP_MARGIN_S;
+        (gap > limit).then_some(Violation::NoSample { gap, limit })
+    }
+
     /// Forgets everything (the vehicle restarted: its clock and commands are new).
     pub fn reset(&mut self) {
         self.history.clear();
@@ -228,6 +252,14 @@ mod tests {
         assert!(!m.observe(&echo(1.0, 0.05)));
         assert!(!m.observe(&echo(0.5, 0.30)));
         assert!((m.delay().unwrap() - 0.05).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_sample_gap_beyond_d2_is_a_violation() {
+        let m = DelayMonitor::new(bounds(), 1.0);
+        assert!(m.gap_violation(0.25).is_none());
+        let v = m.gap_violation(0.35).unwrap();
+        assert!(v.to_string().contains("no state"), "{v}");
     }
 
     #[test]

@@ -643,7 +643,12 @@ impl Vehicle {
             );
         }
         // Delay bounds.
-        let violation = self.delay.violation();
+        // The bounds, or a gap between samples so long that the force in force is older than d2.
+        let gap = self.latest.map(|l| now.saturating_sub(l.at).as_secs_f64());
+        let violation = self
+            .delay
+            .violation()
+            .or_else(|| gap.and_then(|g| self.delay.gap_violation(g)));
         if let Some(v) = violation {
             let since = *self.delay_fs.bad_since.get_or_insert(now);
             self.delay_fs.ok_since = None;
