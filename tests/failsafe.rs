@@ -117,3 +117,60 @@ fn plant_link_lost_refuses_targets_and_the_vehicle_zeroes_thrust() {
         "vehicle-side command timeout did not fire"
     );
 }
+
+#[test]
+fn a_restarted_vehicle_is_taken_back_without_stale_commands() {
+    let p = Params::load(default_params()).unwrap();
+    let mut l = Loop::new(&p);
+    l.arm_guided();
+    l.bridge.propose_target(target(1.0), "test").unwrap();
+    let t = l.now() + 3.0;
+    l.run_until(t, |_| false);
+    // The vehicle process dies: silence on the bridge's clock, targets refused.
+    let died = Duration::from_nanos(l.sim.now());
+    for k in 1..=15 {
+        l.bridge.tick(died + Duration::from_millis(100 * k));
+    }
+    assert!(l.bridge.propose_target(target(2.0), "test").is_err());
+    // A new vehicle process: its clock starts again at 0 (only 3 s back, well under 5 s).
+    let old = std::mem::replace(&mut l.sim, rov_sitl::sim::VehicleSim::new(&p).unwrap());
+    drop(old);
+    l.log.clear();
+    // Run the new vehicle on the bridge's clock, which is ahead of the new vehicle's.
+    let model = rovbridge::model::VehicleModel::new(&p).unwrap();
+    let mut resumed = false;
+    for _ in 0..400 {
+        let next = l.sim.next_event();
+        let datagrams = l.sim.advance_to(next);
+        let now = died + Duration::from_millis(1500) + Duration::from_nanos(l.sim.now());
+        for d in datagrams {
+            for f in rovbridge::link::FrameDecoder::default().decode_all(&d.bytes) {
+                l.bridge
+                    .handle_plant(now, &f.inbound.header, &f.inbound.message);
+            }
+        }
+        l.bridge.tick(now);
+        let plant_msgs: Vec<_> = l
+            .bridge
+            .drain()
+            .filter(|(d, _)| *d == rovbridge::vehicle::Dest::Plant)
+            .collect();
+        for (_, m) in plant_msgs {
+            if let MavMessage::HIL_ACTUATOR_CONTROLS(c) = m {
+                // Every command answers a sample of the new vehicle, never one of the old.
+                assert!(c.time_usec <= l.sim.now() / 1000, "stale command replayed");
+                resumed = true;
+                l.sim
+                    .on_command(rovbridge::contract::parse_command(&c, &model));
+            }
+        }
+    }
+    assert!(
+        resumed,
+        "the bridge never resumed commanding the new vehicle"
+    );
+    // Fresh state from the new vehicle: targets are decided again.
+    l.bridge
+        .propose_target(target(2.0), "test")
+        .expect("target accepted after the vehicle came back");
+}

@@ -321,8 +321,12 @@ impl Vehicle {
         if let Some(l) = self.latest {
             if sample.stamp <= l.sample.stamp {
                 // Older than what we have: reordered or duplicated. A vehicle clock that jumped
-                // back by more than a few seconds is a restarted vehicle, not reordering.
-                if l.sample.stamp.secs_since(sample.stamp) < 5.0 {
+                // back by more than a few seconds, or any older stamp after the link was silent
+                // for longer than the plant timeout (no link reorders across that), is a
+                // restarted vehicle, not reordering.
+                let silent = self.now.saturating_sub(l.at).as_secs_f64()
+                    > self.params.failsafe.plant_timeout;
+                if l.sample.stamp.secs_since(sample.stamp) < 5.0 && !silent {
                     self.counters.stale_samples += 1;
                     self.pending_echo = None;
                     return;
