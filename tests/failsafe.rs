@@ -174,3 +174,24 @@ fn a_restarted_vehicle_is_taken_back_without_stale_commands() {
         .propose_target(target(2.0), "test")
         .expect("target accepted after the vehicle came back");
 }
+
+#[test]
+fn another_systems_heartbeat_does_not_keep_the_gcs_failsafe_quiet() {
+    let mut p = Params::load(default_params()).unwrap();
+    p.failsafe.gcs_timeout = 2.0;
+    let mut l = Loop::new(&p);
+    heartbeat(&mut l, 255, MavType::MAV_TYPE_GCS);
+    l.arm_guided();
+    // The ground station (255) goes quiet; a companion (sysid 2, GCS-typed) keeps beating.
+    for _ in 0..4 {
+        let t = l.now() + 1.0;
+        l.run_until(t, |_| false);
+        heartbeat(&mut l, 2, MavType::MAV_TYPE_GCS);
+        heartbeat(&mut l, 3, MavType::MAV_TYPE_ONBOARD_CONTROLLER);
+    }
+    assert!(
+        l.bridge.in_failsafe(),
+        "a companion's heartbeat kept the GCS failsafe quiet"
+    );
+    assert!(!l.bridge.is_armed());
+}

@@ -375,7 +375,12 @@ impl Vehicle {
         self.now = self.now.max(now);
         match msg {
             MavMessage::HEARTBEAT(h) if h.mavtype == MavType::MAV_TYPE_GCS => {
-                self.gcs_heartbeat = Some((header.system_id as u8, self.now));
+                // Only the ground station seen first counts for the GCS failsafe: another
+                // system's heartbeats (a companion, a second station) must not keep it quiet.
+                let sysid = header.system_id as u8;
+                if self.gcs_heartbeat.is_none_or(|(first, _)| first == sysid) {
+                    self.gcs_heartbeat = Some((sysid, self.now));
+                }
             }
             MavMessage::COMMAND_LONG(c) => self.handle_command_long(header, c),
             MavMessage::COMMAND_INT(c) => self.handle_command_int(header, c),
