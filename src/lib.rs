@@ -17,6 +17,7 @@ pub mod demo;
 pub mod link;
 pub mod model;
 pub mod params;
+pub mod process;
 pub mod runner;
 pub mod sim;
 pub mod vehicle;

@@ -90,12 +90,7 @@ struct SimArgs {
 }
 
 fn main() -> anyhow::Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    rovbridge::process::init_tracing();
     let cli = Cli::parse();
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
@@ -122,7 +117,14 @@ async fn run(a: RunArgs) -> anyhow::Result<()> {
     let plant = Link::open(&a.plant).await?;
     println!("rovbridge ready gcs={} plant={}", gcs.local, plant.local);
     let services = services(&a.common)?;
-    rovbridge::runner::run_with(vehicle, gcs, plant, services, shutdown_signal()).await?;
+    rovbridge::runner::run_with(
+        vehicle,
+        gcs,
+        plant,
+        services,
+        rovbridge::process::shutdown_signal(),
+    )
+    .await?;
     Ok(())
 }
 
@@ -174,7 +176,7 @@ async fn sim(a: SimArgs) -> anyhow::Result<()> {
     let mut demo_result = None;
     let stop = async {
         tokio::select! {
-            _ = shutdown_signal() => None,
+            _ = rovbridge::process::shutdown_signal() => None,
             status = child.wait() => Some(status),
             r = demo_done => {
                 demo_result = r;
@@ -248,13 +250,4 @@ fn services(a: &CommonArgs) -> anyhow::Result<rovbridge::runner::Services> {
 fn make_vehicle(params: Params, path: &std::path::Path) -> anyhow::Result<Vehicle> {
     let gate = rovbridge::vehicle::CertificateGate::for_params(&params, path);
     Ok(Vehicle::new(params, Box::new(gate))?)
-}
-
-async fn shutdown_signal() {
-    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-        .expect("SIGTERM handler");
-    tokio::select! {
-        _ = tokio::signal::ctrl_c() => {}
-        _ = term.recv() => {}
-    }
 }

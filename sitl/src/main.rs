@@ -60,12 +60,7 @@ struct Args {
 }
 
 fn main() -> anyhow::Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    rovbridge::process::init_tracing();
     let args = Args::parse();
     let mut params = Params::load(&args.params)?;
     params
@@ -114,7 +109,7 @@ async fn run(args: Args, params: Params) -> anyhow::Result<()> {
     let sim_now_wall = |w: Instant| -> Nanos {
         (w.duration_since(wall0).as_secs_f64() * args.speedup * 1e9) as Nanos
     };
-    let shutdown = shutdown_signal();
+    let shutdown = rovbridge::process::shutdown_signal();
     tokio::pin!(shutdown);
     loop {
         if end.is_some_and(|e| sim.now() >= e) {
@@ -238,13 +233,4 @@ fn finish(
         s.eta[5]
     );
     Ok(())
-}
-
-async fn shutdown_signal() {
-    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-        .expect("SIGTERM handler");
-    tokio::select! {
-        _ = tokio::signal::ctrl_c() => {}
-        _ = term.recv() => {}
-    }
 }

@@ -1,0 +1,22 @@
+//! I/O: what every rovbridge executable does at its edges — logs to stderr (filter from
+//! `RUST_LOG`, default `info`) and stops on Ctrl-C or SIGTERM.
+
+/// Sets up `tracing` to stderr, so stdout stays free for the machine-readable ready lines.
+pub fn init_tracing() {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+}
+
+/// Completes on Ctrl-C or SIGTERM.
+pub async fn shutdown_signal() {
+    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+        .expect("SIGTERM handler");
+    tokio::select! {
+        _ = tokio::signal::ctrl_c() => {}
+        _ = term.recv() => {}
+    }
+}
