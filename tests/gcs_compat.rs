@@ -15,10 +15,6 @@ use common::*;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-fn python() -> String {
-    std::env::var("ROVBRIDGE_PYTHON").unwrap_or_else(|_| "python3".into())
-}
-
 /// A fresh directory holding a copy of params/bluerov2.toml and the cached certificates.
 fn scratch(tag: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("rovbridge-{tag}-{}", std::process::id()));

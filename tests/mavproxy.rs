@@ -14,10 +14,6 @@ use std::time::Duration;
 use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader, Lines};
 use tokio::process::{ChildStdout, Command};
 
-fn python() -> String {
-    std::env::var("ROVBRIDGE_PYTHON").unwrap_or_else(|_| "python3".into())
-}
-
 /// MAVProxy's stdout, line by line, with everything seen so far kept for failure reports.
 struct Output {
     lines: Lines<BufReader<ChildStdout>>,

@@ -37,35 +37,11 @@ async fn delay_ms_matches_the_injected_round_trip_in_real_time() {
 
 #[tokio::test]
 async fn pymavlink_timesync_gets_replies_and_gcs_rtt_is_streamed() {
-    let python = std::env::var("ROVBRIDGE_PYTHON").unwrap_or_else(|_| "python3".into());
-    // pymavlink listens; the bridge sends to it.
-    let port = std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    let script = tokio::spawn(
-        tokio::process::Command::new(python)
-            .arg(root().join("tests/python/timesync_check.py"))
-            .args(["--connect", &format!("udpin:127.0.0.1:{port}")])
-            .kill_on_drop(true)
-            .output(),
-    );
-    let args = vec![
-        "sim".to_string(),
-        "--params".into(),
-        default_params().display().to_string(),
-        "--gcs".into(),
-        format!("udpout:127.0.0.1:{port}"),
-        "--sitl".into(),
-        sitl_bin().display().to_string(),
-    ];
-    let _sim = spawn_ready(&rovbridge_bin(), &args).await;
-    let out = tokio::time::timeout(Duration::from_secs(60), script)
-        .await
-        .expect("script finishes")
-        .unwrap()
-        .expect("python runs");
+    let script = vec![root()
+        .join("tests/python/timesync_check.py")
+        .display()
+        .to_string()];
+    let out = run_script_against_sim(&script, &[], Duration::from_secs(60)).await;
     assert!(
         out.status.success(),
         "timesync_check.py failed:\n{}\n{}",

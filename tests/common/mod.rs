@@ -303,3 +303,49 @@ pub async fn start_sim(gcs: &Gcs, extra: &[&str]) -> Proc {
     args.extend(extra.iter().map(|s| s.to_string()));
     spawn_ready(&rovbridge_bin(), &args).await
 }
+
+/// The Python with pymavlink: `$ROVBRIDGE_PYTHON` (set by .ci/run) or `python3`.
+pub fn python() -> String {
+    std::env::var("ROVBRIDGE_PYTHON").unwrap_or_else(|_| "python3".into())
+}
+
+/// Runs a pymavlink script as the ground station of `rovbridge sim` (extra sim flags in
+/// `sim_extra`): the script listens (`--connect udpin:127.0.0.1:PORT` is appended to
+/// `script_args`) and the bridge sends to it, as with QGroundControl. Returns the script's
+/// output once it exits (at most `within`).
+pub async fn run_script_against_sim(
+    script_args: &[String],
+    sim_extra: &[&str],
+    within: Duration,
+) -> std::process::Output {
+    // pymavlink binds the port itself, so it is picked here and released: the kernel does not
+    // hand a just-released ephemeral port out again at once.
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let script = tokio::spawn(
+        Command::new(python())
+            .args(script_args)
+            .args(["--connect", &format!("udpin:127.0.0.1:{port}")])
+            .kill_on_drop(true)
+            .output(),
+    );
+    let mut args = vec![
+        "sim".to_string(),
+        "--params".into(),
+        default_params().display().to_string(),
+        "--gcs".into(),
+        format!("udpout:127.0.0.1:{port}"),
+        "--sitl".into(),
+        sitl_bin().display().to_string(),
+    ];
+    args.extend(sim_extra.iter().map(|s| s.to_string()));
+    let _sim = spawn_ready(&rovbridge_bin(), &args).await;
+    tokio::time::timeout(within, script)
+        .await
+        .expect("script finishes in time")
+        .unwrap()
+        .expect("python runs")
+}
