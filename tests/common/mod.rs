@@ -24,9 +24,16 @@ pub fn rovbridge_bin() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_rovbridge"))
 }
 
-/// The rov-sitl binary (built beside rovbridge by `cargo test --workspace`).
+/// The rov-sitl binary, beside rovbridge. `cargo test` does not build another package's
+/// binaries, hence `cargo build --workspace` first (README, .ci/run).
 pub fn sitl_bin() -> PathBuf {
-    rovbridge_bin().with_file_name("rov-sitl")
+    let bin = rovbridge_bin().with_file_name("rov-sitl");
+    assert!(
+        bin.exists(),
+        "{} missing: run `cargo build --workspace` before the tests",
+        bin.display()
+    );
+    bin
 }
 
 /// The default parameter file.
