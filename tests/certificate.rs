@@ -7,7 +7,7 @@ use rov_sitl::plant::Plant;
 use rovbridge::certificate::paper::{verdict, CaseFile, CASES};
 use rovbridge::certificate::{
     axis_plants, certify, certify_axis, load_or_solve, AcceptanceInput, AxisState, AxisStatus,
-    CacheOutcome, Decision, Formulation, Refusal, Region,
+    CacheOutcome, CoupledMode, Decision, Formulation, Refusal, Region,
 };
 use rovbridge::control::{PdLaw, Target};
 use rovbridge::model::{rotation, VehicleModel};
@@ -97,6 +97,70 @@ fn bluerov2_axes_are_certified_globally_and_decide_targets() {
         _ => unreachable!(),
     };
     assert!(text.contains("z speed"), "{text}");
+}
+
+/// `[certificate] coupled = "require"`: the BlueROV2's coupled problem is not certified, so the
+/// overall certificate is not, and every target is refused with that reason. With a certified
+/// coupled result (the uncoupled problem of the same ranges), the decision checks its energy
+/// bound on the horizontal speed.
+#[test]
+fn coupled_requirement_decides_targets() {
+    let mut p = load("bluerov2.toml");
+    p.certificate.coupled = CoupledMode::Require;
+    let c = certify(&p, Formulation::Global).unwrap();
+    assert!(c.axes.iter().all(|a| a.certified));
+    assert!(c.coupled_required && !c.certified && c.region.is_none());
+    let coupled = c.coupled.as_ref().expect("solved at certification");
+    assert!(!coupled.certified);
+    assert!(c
+        .assumptions
+        .iter()
+        .any(|a| a.starts_with("x-y-yaw coupled:")));
+    let d = p.delay;
+    let r = c.decide(&at_rest([1.0; 4], d.d2 * 0.5, 0.0));
+    assert!(
+        matches!(
+            r,
+            Decision::Refuse {
+                reason: Refusal::CoupledNotCertified,
+                ..
+            }
+        ),
+        "{r:?}"
+    );
+    assert_eq!(
+        format!("{}", Refusal::CoupledNotCertified),
+        "no coupled x-y-yaw certificate"
+    );
+    // The same certificate with a coupled result that holds (zero coupling gains).
+    let mut data = coupled.data.clone();
+    data.plant.xy_damping = c.axes[0].plant.damping;
+    data.plant.yaw_damping = c.axes[3].plant.damping;
+    data.coupling_scale = 0.0;
+    let mut ok = c.clone();
+    ok.certified = true;
+    ok.attach_coupled(Some(rovbridge::certificate::coupled::certify(data)));
+    assert!(ok.coupled.as_ref().unwrap().certified);
+    ok.verify().unwrap();
+    assert!(ok
+        .decide(&at_rest([50.0, -20.0, 3.0, 1.0], d.d2 * 0.5, 0.0))
+        .accepted());
+    // 2 m/s on x and on y: inside each axis's 2.91 m/s, but 106 J > the 59 J energy bound.
+    let mut fast = at_rest([1.0; 4], d.d2 * 0.5, 0.0);
+    fast.axes[0].velocity = 2.0;
+    fast.axes[1].velocity = -2.0;
+    let r = ok.decide(&fast);
+    assert!(
+        matches!(
+            r,
+            Decision::Refuse {
+                reason: Refusal::CoupledEnergy { .. },
+                ..
+            }
+        ),
+        "{r:?}"
+    );
+    assert!(r.figure() > 1.0);
 }
 
 #[test]

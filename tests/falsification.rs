@@ -8,8 +8,10 @@
 //! 2. Positive controls: the same monitor flags runs outside the assumptions (delay above d2,
 //!    mass below m1).
 //! 3. The coupled 6-DOF plant (x-y-yaw coupling through the heading, Coriolis and the Munk
-//!    moment, which the per-axis proof does not cover): flights from far targets at every
-//!    heading with delays inside the bounds all converge (tested, not proved).
+//!    moment, which the per-axis proof does not cover and the coupled extension does not
+//!    certify for the BlueROV2): 300 flights from far targets at random headings, plant
+//!    inertia and damping at the corners of the certified ranges, initial speeds the bridge
+//!    would accept and delays inside the bounds, all converge (tested, not proved).
 
 use nalgebra::{Vector3, Vector6};
 use rand::rngs::SmallRng;
@@ -249,45 +251,100 @@ fn positive_controls_are_flagged_by_the_same_monitor() {
     assert!(f.increase <= V_TOL && f.converged);
 }
 
-/// The full 6-DOF plant with the delayed PD law, the delay following `profile`.
+/// The full 6-DOF plant `plant_params` flown by the delayed PD law of `law_params`: the bridge's
+/// state samples at `[sitl] sample_hz`, each command computed from the latest sample at least
+/// d(t) old. Stops early once within 1 cm / 0.01 rad and nearly at rest for 2 s. Returns the
+/// final error on x, y, z, yaw.
 fn fly_6dof(
-    p: &Params,
+    law_params: &Params,
+    plant_params: &Params,
     eta0: Vector6<f64>,
     nu0: Vector6<f64>,
     target: Target,
     seconds: f64,
     profile: &Profile,
 ) -> [f64; 4] {
-    let law = PdLaw::new(p, VehicleModel::new(p).unwrap());
-    let mut plant = Plant::new(p).unwrap();
+    let law = PdLaw::new(law_params, VehicleModel::new(law_params).unwrap());
+    let mut plant = Plant::new(plant_params).unwrap();
     plant.set_state(eta0, nu0);
     let dt = plant.physics_dt();
+    let sample_dt = 1.0 / law_params.sitl.sample_hz;
     let mut hist: VecDeque<(f64, StateSample)> = VecDeque::new();
     hist.push_back((0.0, plant.sample()));
-    let mut t = 0.0;
-    while t < seconds {
-        // The sample the bridge's command was computed from: the latest one at least d old.
+    let mut used = f64::NAN;
+    let (mut t, mut next_sample, mut settled) = (0.0, sample_dt, 0.0);
+    let mut cmd = law.step(&hist[0].1, &target);
+    while t < seconds && settled < 2.0 {
         let want = t - profile.at(t);
         while hist.len() > 1 && hist[1].0 <= want + 1e-12 {
             hist.pop_front();
         }
-        let cmd = law.step(&hist[0].1, &target);
+        if hist[0].0 != used {
+            used = hist[0].0;
+            cmd = law.step(&hist[0].1, &target);
+        }
         plant.set_thrusts(&cmd.thrusts);
         plant.step(dt);
         t += dt;
-        hist.push_back((t, plant.sample()));
+        if t >= next_sample - 1e-12 {
+            hist.push_back((t, plant.sample()));
+            next_sample += sample_dt;
+            let e = target.error(plant.eta());
+            let still = plant.nu().iter().all(|v| v.abs() < 0.01);
+            let close = e[..3].iter().all(|x| x.abs() < 0.01) && e[3].abs() < 0.01;
+            settled = if still && close {
+                settled + sample_dt
+            } else {
+                0.0
+            };
+        }
     }
     target.error(plant.eta())
 }
 
+/// The plant at one corner of the certified ranges: added mass (and inertia) times
+/// `added`, linear and quadratic damping times `damping` (0.85 / 1.15 and 0.9 / 1.1 keep every
+/// axis inside the per-axis ranges widened by the 10 % plant margin).
+fn corner(p: &Params, added: f64, damping: f64) -> Params {
+    let mut q = p.clone();
+    for i in 0..6 {
+        q.vehicle.added_mass[i] *= added;
+        q.vehicle.linear_damping[i] *= damping;
+        q.vehicle.quadratic_damping[i] *= damping;
+    }
+    q
+}
+
 #[test]
-fn coupled_6dof_flights_from_far_targets_at_every_heading_converge() {
+fn coupled_6dof_flights_converge_across_headings_masses_and_delays() {
     let (p, c) = bluerov2();
     let d = p.delay;
+    // The plant corners stay inside what the per-axis certificate was solved for.
+    let corners = [(0.85, 0.9), (0.85, 1.1), (1.15, 0.9), (1.15, 1.1)];
+    let plants: Vec<Params> = corners.iter().map(|&(a, b)| corner(&p, a, b)).collect();
+    for q in &plants {
+        let m = VehicleModel::new(q).unwrap();
+        for (ax, (inertia, (lin, quad))) in c
+            .axes
+            .iter()
+            .zip(m.axis_inertia().into_iter().zip(m.axis_damping()))
+        {
+            let pl = &ax.plant;
+            assert!(
+                inertia >= pl.mass[0] && inertia <= pl.mass[1],
+                "{}",
+                ax.axis
+            );
+            assert!(lin >= pl.damping_linear[0] && lin <= pl.damping_linear[1]);
+            assert!(quad >= pl.damping_quadratic[0] && quad <= pl.damping_quadratic[1]);
+        }
+    }
     let mut rng = SmallRng::seed_from_u64(7);
-    let n = 16;
+    let n = 300;
+    let mut worst = [0.0f64; 4];
     for k in 0..n {
-        let psi0 = std::f64::consts::TAU * k as f64 / n as f64 - std::f64::consts::PI;
+        let plant = &plants[k % plants.len()];
+        let psi0 = rng.gen_range(-std::f64::consts::PI..std::f64::consts::PI);
         let eta0 = Vector6::new(0.0, 0.0, 5.0, 0.0, 0.0, psi0);
         let tgt = Target {
             position: Vector3::new(
@@ -297,36 +354,42 @@ fn coupled_6dof_flights_from_far_targets_at_every_heading_converge() {
             ),
             yaw: rng.gen_range(-3.1..3.1),
         };
-        // Initial body velocity up to 0.7 of the certified bound in world terms, random direction.
-        let vb = c.velocity_bound.unwrap() * 0.7;
+        // An initial velocity the bridge would accept: each world axis within 0.7 of its
+        // certified bound, the yaw rate too.
+        let bound = |i: usize| c.axes[i].velocity_bound.unwrap() * 0.7;
         let vw = Vector3::new(
-            rng.gen_range(-vb..vb),
-            rng.gen_range(-vb..vb),
-            rng.gen_range(-vb..vb),
-        ) / 3f64.sqrt();
-        let vbody = rotation(0.0, 0.0, psi0).transpose() * vw;
-        let nu0 = Vector6::new(
-            vbody.x,
-            vbody.y,
-            vbody.z,
-            0.0,
-            0.0,
-            rng.gen_range(-1.0..1.0),
+            rng.gen_range(-bound(0)..bound(0)),
+            rng.gen_range(-bound(1)..bound(1)),
+            rng.gen_range(-bound(2)..bound(2)),
         );
+        let vbody = rotation(0.0, 0.0, psi0).transpose() * vw;
+        let r0 = rng.gen_range(-bound(3)..bound(3));
+        let nu0 = Vector6::new(vbody.x, vbody.y, vbody.z, 0.0, 0.0, r0);
         let seed: u64 = rng.gen();
         let mut r = SmallRng::seed_from_u64(seed);
         let mut rate = 0.0;
-        let profile = Profile::build(60.0, 0.0, d.d2, d.d2, move |_, _| {
-            if r.gen_bool(0.01) {
-                rate = r.gen_range(d.mu1..d.mu2);
-            }
-            rate
-        });
-        let e = fly_6dof(&p, eta0, nu0, tgt, 60.0, &profile);
+        // Even flights: a random rate-limited walk over [0, d2]; odd: constant d2.
+        let profile = if k % 2 == 0 {
+            Profile::build(60.0, 0.0, d.d2, r.gen_range(0.0..d.d2), move |_, _| {
+                if r.gen_bool(0.01) {
+                    rate = r.gen_range(d.mu1..d.mu2);
+                }
+                rate
+            })
+        } else {
+            Profile::build(60.0, 0.0, d.d2, d.d2, |_, _| 0.0)
+        };
+        check_profile(&profile, 0.0, d.d2, d.mu1, d.mu2);
+        let e = fly_6dof(&p, plant, eta0, nu0, tgt, 60.0, &profile);
+        for (w, x) in worst.iter_mut().zip(e) {
+            *w = w.max(x.abs());
+        }
         assert!(
             e[..3].iter().all(|x| x.abs() < 0.02) && e[3].abs() < 0.02,
-            "heading {psi0:.2} target {:?}: final error {e:?}",
-            tgt
+            "flight {k} (corner {:?}, heading {psi0:.2}, target {tgt:?}, nu0 {nu0:?}): final \
+             error {e:?}",
+            corners[k % corners.len()]
         );
     }
+    println!("{n} coupled 6-DOF flights converged; largest final error {worst:?}");
 }

@@ -5,8 +5,9 @@
 //! on every machine and every run. A cached certificate is re-verified (its LMIs re-assembled
 //! and eigenvalue-checked at the stored decision variables) before it is used.
 
+use super::coupled::CoupledPlant;
 use super::{
-    axis_plants, certify_plants, AxisPlant, Certificate, CertificateError, Formulation,
+    axis_plants, certify, AxisPlant, Certificate, CertificateError, CoupledMode, Formulation,
     CERTIFICATE_VERSION,
 };
 use crate::params::{DelayBounds, Params};
@@ -21,6 +22,8 @@ struct KeyInputs<'a> {
     delay: &'a DelayBounds,
     virtual_slopes: &'a [f64],
     dissipation: f64,
+    coupled: CoupledMode,
+    coupled_plant: Option<CoupledPlant>,
 }
 
 /// FNV-1a, 128 bit.
@@ -44,6 +47,11 @@ pub fn cache_key(params: &Params, formulation: Formulation) -> Result<String, Ce
         delay: &params.delay,
         virtual_slopes: &params.certificate.virtual_slopes,
         dissipation: params.certificate.dissipation,
+        coupled: params.certificate.coupled,
+        coupled_plant: match params.certificate.coupled {
+            CoupledMode::Require => CoupledPlant::from_params(params)?,
+            CoupledMode::Off => None,
+        },
     };
     let json = serde_json::to_vec(&inputs)?;
     Ok(format!("{:032x}", fnv1a128(&json)))
@@ -79,14 +87,7 @@ pub fn load_or_solve(
             }
         }
     }
-    let plants = axis_plants(params)?;
-    let cert = certify_plants(
-        &plants,
-        &params.delay,
-        &params.certificate,
-        formulation,
-        key,
-    );
+    let cert = certify(params, formulation)?;
     let io = |source| CertificateError::CacheIo {
         path: path.display().to_string(),
         source,

@@ -65,6 +65,22 @@ pub enum Refusal {
         /// Bound.
         bound: f64,
     },
+    /// The coupled x-y-yaw certificate is required and missing or not certified.
+    CoupledNotCertified,
+    /// The coupled certificate's kinetic-energy bound is exceeded.
+    CoupledEnergy {
+        /// Upper bound of the kinetic energy now (J).
+        energy: f64,
+        /// Bound (J).
+        bound: f64,
+    },
+    /// The coupled certificate's yaw-rate bound is exceeded.
+    CoupledYawRate {
+        /// |r| (rad/s).
+        rate: f64,
+        /// Bound (rad/s).
+        bound: f64,
+    },
     /// `theorem1`: Gamma_delta > 1 (the state is outside the estimated DOA).
     Gamma {
         /// Axis index.
@@ -89,6 +105,15 @@ impl std::fmt::Display for Refusal {
                 f,
                 "{} speed {speed:.3} above certified {bound:.3}",
                 AXIS_NAMES[axis]
+            ),
+            Self::CoupledNotCertified => write!(f, "no coupled x-y-yaw certificate"),
+            Self::CoupledEnergy { energy, bound } => write!(
+                f,
+                "kinetic energy {energy:.3} J above the coupled certificate's {bound:.3} J"
+            ),
+            Self::CoupledYawRate { rate, bound } => write!(
+                f,
+                "yaw rate {rate:.3} above the coupled certificate's {bound:.3} rad/s"
             ),
             Self::Gamma { axis, gamma } => write!(
                 f,
@@ -219,6 +244,33 @@ impl Certificate {
                     figure = figure.max(gamma);
                 }
             }
+        }
+        if self.coupled_required {
+            let Some(c) = self.coupled.as_ref().filter(|c| c.certified) else {
+                return Decision::Refuse {
+                    reason: Refusal::CoupledNotCertified,
+                    figure: f64::NAN,
+                };
+            };
+            let pl = &c.data.plant;
+            let speed = input.axes[0].velocity.hypot(input.axes[1].velocity);
+            let rate = input.axes[3].velocity.abs();
+            let energy = pl.kinetic_energy(speed, rate);
+            if energy > pl.energy_bound {
+                let bound = pl.energy_bound;
+                return Decision::Refuse {
+                    reason: Refusal::CoupledEnergy { energy, bound },
+                    figure: energy / bound,
+                };
+            }
+            if rate > pl.yaw_rate_bound {
+                let bound = pl.yaw_rate_bound;
+                return Decision::Refuse {
+                    reason: Refusal::CoupledYawRate { rate, bound },
+                    figure: rate / bound,
+                };
+            }
+            figure = figure.max(energy / pl.energy_bound);
         }
         Decision::Accept { figure }
     }

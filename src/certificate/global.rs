@@ -62,17 +62,13 @@ impl GlobalData {
     }
 }
 
-/// Indices of the decision variables in the [`Problem`].
+/// Indices of one axis's functional and slope variables (everything but the plant terms).
 #[derive(Debug, Clone)]
-pub struct GlobalVars {
+pub struct AxisVars {
     /// q_a (Lur'e weight of the actual saturation).
     pub q_a: usize,
     /// q_i (virtual saturations).
     pub q: Vec<usize>,
-    /// p(m) = p0 + p1 m.
-    pub p0: usize,
-    /// p1.
-    pub p1: usize,
     /// R (2x2) of the double integral of [v; a].
     pub r: SymVar,
     /// X (2x2, full) of the reciprocally convex bound.
@@ -81,10 +77,119 @@ pub struct GlobalVars {
     pub q3: SymVar,
     /// Q2 (2x2) on [t-d2, t-d].
     pub q2: SymVar,
-    /// Descriptor multiplier N (dimension of xi).
-    pub n: Vec<usize>,
     /// Slope multipliers lambda_jl with the pair (j, l).
     pub lambda: Vec<((usize, usize), usize)>,
+}
+
+/// Indices of the decision variables in the [`Problem`].
+#[derive(Debug, Clone)]
+pub struct GlobalVars {
+    /// The functional and slope variables.
+    pub axis: AxisVars,
+    /// p(m) = p0 + p1 m.
+    pub p0: usize,
+    /// p1.
+    pub p1: usize,
+    /// Descriptor multiplier N (dimension of xi).
+    pub n: Vec<usize>,
+}
+
+/// How the Lur'e weights of an axis are normalised (the LMIs are homogeneous).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Normalise {
+    /// `q_a + sum q_i = 1` (one axis alone).
+    Sum,
+    /// `q_a + sum q_i >= 1` (several axes in one problem: their relative scale stays free).
+    AtLeastOne,
+}
+
+impl AxisVars {
+    /// Declares one axis's variables in `p`, names prefixed with `prefix`.
+    pub fn declare(p: &mut Problem, d: &GlobalData, prefix: &str) -> Self {
+        let lay = Layout { nb: d.betas.len() };
+        let q_a = p.var(format!("{prefix}q_a"));
+        let q = (0..d.betas.len())
+            .map(|i| p.var(format!("{prefix}q{}", i + 1)))
+            .collect();
+        let r = SymVar::new(p, &format!("{prefix}R"), 2);
+        let x = [
+            p.var(format!("{prefix}X[0,0]")),
+            p.var(format!("{prefix}X[0,1]")),
+            p.var(format!("{prefix}X[1,0]")),
+            p.var(format!("{prefix}X[1,1]")),
+        ];
+        let q3 = SymVar::new(p, &format!("{prefix}Q3"), 2);
+        let q2 = SymVar::new(p, &format!("{prefix}Q2"), 2);
+        let names: Vec<String> = nonlinearities(d, lay).into_iter().map(|t| t.0).collect();
+        let mut lambda = Vec::new();
+        for j in 0..names.len() {
+            for l in (j + 1)..names.len() {
+                let name = format!("{prefix}lambda[{},{}]", names[j], names[l]);
+                lambda.push(((j, l), p.var(name)));
+            }
+        }
+        Self {
+            q_a,
+            q,
+            r,
+            x,
+            q3,
+            q2,
+            lambda,
+        }
+    }
+
+    /// Adds the axis's sign, normalisation and positivity constraints to `p`.
+    pub fn constrain(&self, p: &mut Problem, normalise: Normalise, prefix: &str) {
+        let mut sum = vec![(self.q_a, 1.0)];
+        sum.extend(self.q.iter().map(|&v| (v, 1.0)));
+        match normalise {
+            Normalise::Sum => p.equalities.push((sum, 1.0)),
+            Normalise::AtLeastOne => {
+                let mut e = SymExpr::zeros(1);
+                for (v, c) in sum {
+                    e.add_var(v, &DMatrix::from_element(1, 1, c));
+                }
+                e.add_const(&DMatrix::from_element(1, 1, -1.0));
+                p.psd(format!("{prefix}q_a + sum q_i >= 1"), e, 0.0);
+            }
+        }
+        p.nonneg(self.q_a, POS_MARGIN);
+        for &qi in &self.q {
+            p.nonneg(qi, POS_MARGIN);
+        }
+        for &(_, l) in &self.lambda {
+            p.nonneg(l, POS_MARGIN);
+        }
+        p.psd(format!("{prefix}R >= 0"), self.r.expr(), POS_MARGIN);
+        p.psd(format!("{prefix}Q2 >= 0"), self.q2.expr(), POS_MARGIN);
+        p.psd(format!("{prefix}Q3 >= 0"), self.q3.expr(), POS_MARGIN);
+        // [[R, X], [X^T, R]] >= 0.
+        let mut theta = SymExpr::zeros(4);
+        for off in [0usize, 2] {
+            for j in 0..2 {
+                for i in 0..=j {
+                    let mut u = DMatrix::zeros(4, 4);
+                    u[(off + i, off + j)] = 1.0;
+                    u[(off + j, off + i)] = 1.0;
+                    theta.add_var(self.r.at(i, j), &u);
+                }
+            }
+        }
+        for i in 0..2 {
+            for j in 0..2 {
+                let mut u = DMatrix::zeros(4, 4);
+                u[(i, 2 + j)] = 1.0;
+                u[(2 + j, i)] = 1.0;
+                theta.add_var(self.x[2 * i + j], &u);
+            }
+        }
+        p.psd(
+            format!("{prefix}[[R, X], [X^T, R]] >= 0"),
+            theta,
+            POS_MARGIN,
+        );
+    }
 }
 
 /// Decision variables of a solved axis.
@@ -192,16 +297,9 @@ pub fn nonlinearities(d: &GlobalData, lay: Layout) -> Vec<(String, DMatrix<f64>,
     out
 }
 
-/// Builds `Psi(m, D, d_dot)` as an affine expression in the decision variables
-/// (the eps v^2 term included; the solver requires `-Psi >= PSI_MARGIN I`).
-pub fn psi_expr(
-    d: &GlobalData,
-    lay: Layout,
-    vars: &GlobalVars,
-    m: f64,
-    dmp: f64,
-    dd: f64,
-) -> SymExpr {
+/// The part of `Psi` that one axis contributes whatever its plant model: the Lur'e terms, the
+/// integral terms, the slope conditions and eps v^2 (in the axis's own xi).
+pub fn axis_terms(d: &GlobalData, lay: Layout, vars: &AxisVars, dd: f64) -> SymExpr {
     let n = lay.dim();
     let (k, al, d2) = (d.kp, d.kd, d.d2);
     let v = row(n, &[(Layout::V, 1.0)]);
@@ -214,10 +312,6 @@ pub fn psi_expr(
         let psi = row(n, &[(lay.psi(i), 1.0)]);
         e.add_var(vars.q[i], &(sym_outer(&psi, &(&v * k + &a * b)) * 0.5));
     }
-    // Kinetic term p(m) v^2.
-    let sva = sym_outer(&v, &a);
-    e.add_var(vars.p0, &sva);
-    e.add_var(vars.p1, &(&sva * m));
     // Double integral of [v; a]: d2 B^T R B - (1/d2) Zr^T [[R, X], [X^T, R]] Zr.
     let b = stack(&[v.clone(), a.clone()]);
     add_quadratic(&mut e, &b, &vars.r, d2);
@@ -246,15 +340,6 @@ pub fn psi_expr(
     add_quadratic(&mut e, &wd, &vars.q3, -(1.0 - dd));
     add_quadratic(&mut e, &wd, &vars.q2, 1.0 - dd);
     add_quadratic(&mut e, &w2, &vars.q2, -1.0);
-    // Descriptor: Sym(N g), g = -m a - D v - phi_d.
-    let g = row(
-        n,
-        &[(Layout::A, -m), (Layout::V, -dmp), (lay.phi_d(), -1.0)],
-    );
-    for (i, &ni) in vars.n.iter().enumerate() {
-        let ei = row(n, &[(i, 1.0)]);
-        e.add_var(ni, &sym_outer(&ei, &g));
-    }
     // Pairwise slope conditions.
     let nl = nonlinearities(d, lay);
     for &((j, l), var) in &vars.lambda {
@@ -267,87 +352,58 @@ pub fn psi_expr(
     e
 }
 
+/// Builds `Psi(m, D, d_dot)` as an affine expression in the decision variables
+/// (the eps v^2 term included; the solver requires `-Psi >= PSI_MARGIN I`).
+pub fn psi_expr(
+    d: &GlobalData,
+    lay: Layout,
+    vars: &GlobalVars,
+    m: f64,
+    dmp: f64,
+    dd: f64,
+) -> SymExpr {
+    let n = lay.dim();
+    let v = row(n, &[(Layout::V, 1.0)]);
+    let a = row(n, &[(Layout::A, 1.0)]);
+    let mut e = axis_terms(d, lay, &vars.axis, dd);
+    // Kinetic term p(m) v^2.
+    let sva = sym_outer(&v, &a);
+    e.add_var(vars.p0, &sva);
+    e.add_var(vars.p1, &(&sva * m));
+    // Descriptor: Sym(N g), g = -m a - D v - phi_d.
+    let g = row(
+        n,
+        &[(Layout::A, -m), (Layout::V, -dmp), (lay.phi_d(), -1.0)],
+    );
+    for (i, &ni) in vars.n.iter().enumerate() {
+        let ei = row(n, &[(i, 1.0)]);
+        e.add_var(ni, &sym_outer(&ei, &g));
+    }
+    e
+}
+
 /// Assembles the full `global` problem for one axis.
 pub fn build(d: &GlobalData) -> (Problem, GlobalVars) {
     let lay = Layout { nb: d.betas.len() };
     let n = lay.dim();
     let mut p = Problem::default();
-    let q_a = p.var("q_a");
-    let q: Vec<usize> = (0..d.betas.len())
-        .map(|i| p.var(format!("q{}", i + 1)))
-        .collect();
+    let axis = AxisVars::declare(&mut p, d, "");
     let p0 = p.var("p0");
     let p1 = p.var("p1");
-    let r = SymVar::new(&mut p, "R", 2);
-    let x = [
-        p.var("X[0,0]"),
-        p.var("X[0,1]"),
-        p.var("X[1,0]"),
-        p.var("X[1,1]"),
-    ];
-    let q3 = SymVar::new(&mut p, "Q3", 2);
-    let q2 = SymVar::new(&mut p, "Q2", 2);
     let nvars: Vec<usize> = (0..n).map(|i| p.var(format!("N[{i}]"))).collect();
-    let names: Vec<String> = nonlinearities(d, lay).into_iter().map(|t| t.0).collect();
-    let mut lambda = Vec::new();
-    for j in 0..names.len() {
-        for l in (j + 1)..names.len() {
-            lambda.push(((j, l), p.var(format!("lambda[{},{}]", names[j], names[l]))));
-        }
-    }
     let vars = GlobalVars {
-        q_a,
-        q,
+        axis,
         p0,
         p1,
-        r,
-        x,
-        q3,
-        q2,
         n: nvars,
-        lambda,
     };
-    // Normalisation and signs.
-    let mut sum = vec![(vars.q_a, 1.0)];
-    sum.extend(vars.q.iter().map(|&v| (v, 1.0)));
-    p.equalities.push((sum, 1.0));
-    p.nonneg(vars.q_a, POS_MARGIN);
-    for &qi in &vars.q {
-        p.nonneg(qi, POS_MARGIN);
-    }
-    for &(_, l) in &vars.lambda {
-        p.nonneg(l, POS_MARGIN);
-    }
+    vars.axis.constrain(&mut p, Normalise::Sum, "");
     for (name, m) in [("p(m1)", d.mass[0]), ("p(m2)", d.mass[1])] {
         let mut e = SymExpr::zeros(1);
         e.add_var(vars.p0, &DMatrix::from_element(1, 1, 1.0));
         e.add_var(vars.p1, &DMatrix::from_element(1, 1, m));
         p.psd(format!("{name} > 0"), e, 1e-6);
     }
-    p.psd("R >= 0", vars.r.expr(), POS_MARGIN);
-    p.psd("Q2 >= 0", vars.q2.expr(), POS_MARGIN);
-    p.psd("Q3 >= 0", vars.q3.expr(), POS_MARGIN);
-    // [[R, X], [X^T, R]] >= 0.
-    let mut theta = SymExpr::zeros(4);
-    for (off, _) in [(0usize, ()), (2, ())] {
-        for j in 0..2 {
-            for i in 0..=j {
-                let mut u = DMatrix::zeros(4, 4);
-                u[(off + i, off + j)] = 1.0;
-                u[(off + j, off + i)] = 1.0;
-                theta.add_var(vars.r.at(i, j), &u);
-            }
-        }
-    }
-    for i in 0..2 {
-        for j in 0..2 {
-            let mut u = DMatrix::zeros(4, 4);
-            u[(i, 2 + j)] = 1.0;
-            u[(2 + j, i)] = 1.0;
-            theta.add_var(vars.x[2 * i + j], &u);
-        }
-    }
-    p.psd("[[R, X], [X^T, R]] >= 0", theta, POS_MARGIN);
     for &m in &d.mass {
         for &dmp in &d.damping {
             for &dd in &d.mu {
@@ -376,15 +432,19 @@ pub fn extract(d: &GlobalData, vars: &GlobalVars, x: &[f64]) -> GlobalSolution {
         .map(|t| t.0)
         .collect();
     GlobalSolution {
-        q_a: x[vars.q_a],
-        q: vars.q.iter().map(|&v| x[v]).collect(),
+        q_a: x[vars.axis.q_a],
+        q: vars.axis.q.iter().map(|&v| x[v]).collect(),
         p: [x[vars.p0], x[vars.p1]],
-        r: mat2(&vars.r, x),
-        x: [[x[vars.x[0]], x[vars.x[1]]], [x[vars.x[2]], x[vars.x[3]]]],
-        q3: mat2(&vars.q3, x),
-        q2: mat2(&vars.q2, x),
+        r: mat2(&vars.axis.r, x),
+        x: [
+            [x[vars.axis.x[0]], x[vars.axis.x[1]]],
+            [x[vars.axis.x[2]], x[vars.axis.x[3]]],
+        ],
+        q3: mat2(&vars.axis.q3, x),
+        q2: mat2(&vars.axis.q2, x),
         n: vars.n.iter().map(|&v| x[v]).collect(),
         lambda: vars
+            .axis
             .lambda
             .iter()
             .map(|&((j, l), v)| (names[j].clone(), names[l].clone(), x[v]))
@@ -435,7 +495,7 @@ mod tests {
         let (_, vars) = build(&d);
         let lay = Layout { nb: 1 };
         // A point in decision-variable space with every variable non-zero.
-        let nv = vars.lambda.last().unwrap().1 + 1;
+        let nv = *vars.n.last().unwrap() + 1;
         let xs: Vec<f64> = (0..nv)
             .map(|i| 0.1 + 0.37 * ((i * 7 % 11) as f64) - 1.0)
             .collect();
@@ -457,13 +517,13 @@ mod tests {
         let quad = |mm: [[f64; 2]; 2], u: [f64; 2]| {
             u[0] * mm[0][0] * u[0] + 2.0 * u[0] * mm[0][1] * u[1] + u[1] * mm[1][1] * u[1]
         };
-        let (r, q3, q2) = (rm(&vars.r), rm(&vars.q3), rm(&vars.q2));
+        let (r, q3, q2) = (rm(&vars.axis.r), rm(&vars.axis.q3), rm(&vars.axis.q2));
         let x = [
-            [val(vars.x[0]), val(vars.x[1])],
-            [val(vars.x[2]), val(vars.x[3])],
+            [val(vars.axis.x[0]), val(vars.axis.x[1])],
+            [val(vars.axis.x[2]), val(vars.axis.x[3])],
         ];
-        let mut hand = val(vars.q_a) * phi * (k * v + al * a);
-        hand += val(vars.q[0]) * psi1 * (k * v + 0.0 * a);
+        let mut hand = val(vars.axis.q_a) * phi * (k * v + al * a);
+        hand += val(vars.axis.q[0]) * psi1 * (k * v + 0.0 * a);
         hand += 2.0 * (val(vars.p0) + val(vars.p1) * m) * v * a;
         hand += d2 * quad(r, [v, a]);
         let z1 = [de, dv];
@@ -491,7 +551,7 @@ mod tests {
         let s_d = -k * de + al * (v - dv);
         let s_2 = s_d - k * de2 - al * dv2;
         let o = [(phi, al * v), (psi1, 0.0), (phid, s_d), (phi2, s_2)];
-        for &((j, l), var) in &vars.lambda {
+        for &((j, l), var) in &vars.axis.lambda {
             let dob = o[j].0 - o[l].0;
             let ds = o[j].1 - o[l].1;
             hand += val(var) * 2.0 * dob * (ds - dob);

@@ -14,6 +14,7 @@
 
 pub mod bounds;
 mod cache;
+pub mod coupled;
 mod decide;
 pub mod global;
 pub mod margins;
@@ -26,10 +27,11 @@ pub mod theorem1;
 pub use bounds::{axis_plants, AxisPlant};
 pub use cache::{cache_key, load_or_solve, CacheOutcome};
 pub use decide::{AcceptanceInput, AxisState, Decision, Refusal};
-pub use params::{CertificateParams, Formulation, PlantOverride};
+pub use params::{CertificateParams, CoupledMode, Formulation, PlantOverride};
 
 use crate::params::{DelayBounds, Params, ParamsError};
 use clarabel::solver::SolverStatus;
+use coupled::{CoupledCertificate, CoupledData, CoupledPlant};
 use global::{GlobalData, GlobalSolution};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -39,7 +41,7 @@ use theorem1::{Theorem1Data, Theorem1Solution};
 pub const AXIS_NAMES: [&str; 4] = ["x", "y", "z", "yaw"];
 
 /// Version of the certificate's JSON and of its cache key.
-pub const CERTIFICATE_VERSION: u32 = 1;
+pub const CERTIFICATE_VERSION: u32 = 2;
 
 /// Errors that prevent a certificate from being produced at all (a refusal is not an error).
 #[derive(Debug, thiserror::Error)]
@@ -185,19 +187,49 @@ pub struct Certificate {
     pub delay: DelayBounds,
     /// Per-axis certificates.
     pub axes: Vec<AxisCertificate>,
+    /// Whether targets need the coupled x-y-yaw certificate too (`[certificate] coupled`).
+    #[serde(default)]
+    pub coupled_required: bool,
+    /// The coupled x-y-yaw certificate, when solved.
+    #[serde(default)]
+    pub coupled: Option<CoupledCertificate>,
 }
 
-/// Certifies the four axes of `params` with `formulation`.
+/// Certifies the four axes of `params` with `formulation`, and the coupled x-y-yaw problem
+/// when `[certificate] coupled = "require"`.
 pub fn certify(params: &Params, formulation: Formulation) -> Result<Certificate, CertificateError> {
     let plants = axis_plants(params)?;
     let key = cache_key(params, formulation)?;
-    Ok(certify_plants(
+    let mut cert = certify_plants(
         &plants,
         &params.delay,
         &params.certificate,
         formulation,
         key,
-    ))
+    );
+    if params.certificate.coupled == CoupledMode::Require {
+        cert.coupled_required = true;
+        cert.attach_coupled(certify_coupled(params, &plants)?);
+    }
+    Ok(cert)
+}
+
+/// Solves the coupled x-y-yaw problem for `params` (None: the file has no vehicle model to
+/// derive it from, e.g. explicit per-axis plant bounds).
+pub fn certify_coupled(
+    params: &Params,
+    plants: &[AxisPlant],
+) -> Result<Option<CoupledCertificate>, CertificateError> {
+    let Some(plant) = CoupledPlant::from_params(params)? else {
+        return Ok(None);
+    };
+    let data = CoupledData::new(
+        [&plants[0], &plants[1], &plants[3]],
+        plant,
+        &params.delay,
+        &params.certificate,
+    );
+    Ok(Some(coupled::certify(data)))
 }
 
 /// Certifies given per-axis bounds (the margin search and tests call this directly).
@@ -261,6 +293,8 @@ fn assemble(
         key,
         delay,
         axes,
+        coupled_required: false,
+        coupled: None,
     }
 }
 
@@ -356,31 +390,37 @@ pub fn certify_axis(
     out
 }
 
+/// Solves `problem` and re-checks every block at the solution: the solver vector, or the
+/// typed refusal (solver status other than Solved, or a block that fails the re-check).
+pub fn solve_checked(problem: &sdp::Problem) -> Result<Vec<f64>, AxisStatus> {
+    let out = problem.solve();
+    if out.status != SolverStatus::Solved {
+        return Err(AxisStatus::from_solver(out.status));
+    }
+    problem
+        .recheck(&out.x)
+        .map_err(|f| AxisStatus::RecheckFailed {
+            block: f.block,
+            min_eigenvalue: f.min_eigenvalue,
+            required: f.required,
+        })?;
+    Ok(out.x)
+}
+
 /// Solves and re-checks one axis's `global` problem.
 pub fn solve_global(data: &GlobalData) -> (AxisStatus, Option<GlobalSolution>, f64) {
     let start = Instant::now();
     let (problem, vars) = global::build(data);
-    let out = problem.solve();
+    let out = solve_checked(&problem);
     let ms = start.elapsed().as_secs_f64() * 1e3;
-    if out.status != SolverStatus::Solved {
-        return (AxisStatus::from_solver(out.status), None, ms);
-    }
-    if let Err(f) = problem.recheck(&out.x) {
-        return (
-            AxisStatus::RecheckFailed {
-                block: f.block,
-                min_eigenvalue: f.min_eigenvalue,
-                required: f.required,
-            },
-            None,
+    match out {
+        Ok(x) => (
+            AxisStatus::Certified,
+            Some(global::extract(data, &vars, &x)),
             ms,
-        );
+        ),
+        Err(status) => (status, None, ms),
     }
-    (
-        AxisStatus::Certified,
-        Some(global::extract(data, &vars, &out.x)),
-        ms,
-    )
 }
 
 /// Solves one axis's `theorem1` problem: a feasibility probe, then a search over
@@ -462,6 +502,27 @@ pub fn solve_theorem1(data: &Theorem1Data) -> (AxisStatus, Option<Theorem1Soluti
 }
 
 impl Certificate {
+    /// Keeps a coupled result; when the coupled certificate is required, the overall verdict
+    /// and assumptions follow it.
+    pub fn attach_coupled(&mut self, coupled: Option<CoupledCertificate>) {
+        if self.coupled_required {
+            let ok = coupled.as_ref().is_some_and(|c| c.certified);
+            self.certified &= ok;
+            if !ok {
+                self.region = None;
+                self.velocity_bound = None;
+                self.delta_max = None;
+            }
+            if let Some(c) = &coupled {
+                self.solve_ms += c.solve_ms;
+                for a in &c.assumptions {
+                    self.assumptions.push(format!("x-y-yaw coupled: {a}"));
+                }
+            }
+        }
+        self.coupled = coupled;
+    }
+
     /// Re-assembles every certified axis's LMIs from the stored data and re-checks the stored
     /// decision variables with eigenvalues (used when a certificate is read from a cache).
     pub fn verify(&self) -> Result<(), String> {
@@ -480,6 +541,15 @@ impl Certificate {
             } else {
                 return Err(format!("{}: certified without decision variables", a.axis));
             }
+        }
+        if let Some(c) = self.coupled.as_ref().filter(|c| c.certified) {
+            let raw = c
+                .raw
+                .as_ref()
+                .ok_or("coupled: certified without decision variables")?;
+            let (p, _) = coupled::build(&c.data);
+            p.recheck(raw)
+                .map_err(|f| format!("coupled: {} ({:.3e})", f.block, f.min_eigenvalue))?;
         }
         Ok(())
     }

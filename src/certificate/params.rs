@@ -84,6 +84,20 @@ pub struct CertificateParams {
     pub dissipation: f64,
     /// Explicit per-axis plant bounds (e.g. the paper's normalised case).
     pub plant: PlantOverride,
+    /// Whether targets also need the coupled x-y-yaw certificate ([`super::coupled`]).
+    pub coupled: CoupledMode,
+}
+
+/// What the coupled x-y-yaw certificate does for target acceptance.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CoupledMode {
+    /// Not solved at start-up; `rovbridge certify --coupled` still reports it.
+    #[default]
+    Off,
+    /// Solved with the per-axis certificate; every position target is refused unless it is
+    /// certified and the vehicle's kinetic energy and yaw rate are within its bounds.
+    Require,
 }
 
 impl Default for CertificateParams {
@@ -95,6 +109,7 @@ impl Default for CertificateParams {
             virtual_slopes: vec![0.0],
             dissipation: 1e-3,
             plant: PlantOverride::default(),
+            coupled: CoupledMode::Off,
         }
     }
 }

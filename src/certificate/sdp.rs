@@ -97,6 +97,23 @@ impl SymExpr {
         }
     }
 
+    /// This expression placed in the diagonal block `offset..offset + self.n` of a size-`n` one
+    /// (the congruence with a selection matrix), for problems that stack several sub-states.
+    pub fn embed(&self, n: usize, offset: usize) -> SymExpr {
+        assert!(offset + self.n <= n);
+        let place = |m: &DMatrix<f64>| {
+            let mut big = DMatrix::zeros(n, n);
+            big.view_mut((offset, offset), (self.n, self.n))
+                .copy_from(m);
+            big
+        };
+        SymExpr {
+            n,
+            constant: place(&self.constant),
+            terms: self.terms.iter().map(|(v, f)| (*v, place(f))).collect(),
+        }
+    }
+
     /// The value at `x`.
     pub fn eval(&self, x: &[f64]) -> DMatrix<f64> {
         let mut m = self.constant.clone();
@@ -132,6 +149,9 @@ pub struct Problem {
     pub equalities: Vec<(Vec<(usize, f64)>, f64)>,
     /// Linear objective to minimise (zero: feasibility).
     pub objective: Vec<(usize, f64)>,
+    /// Factor the KKT system with faer's supernodal LDL instead of QDLDL: much faster when
+    /// several large PSD cones make its blocks dense (the coupled problem); QDLDL otherwise.
+    pub supernodal: bool,
 }
 
 /// What clarabel returned.
@@ -270,6 +290,7 @@ impl Problem {
         let settings = DefaultSettingsBuilder::default()
             .verbose(false)
             .max_iter(200)
+            .direct_solve_method(if self.supernodal { "faer" } else { "qdldl" }.into())
             .build()
             .expect("static clarabel settings are valid");
         let mut solver = match DefaultSolver::new(&p, &q, &a, &b, &cones, settings) {

@@ -5,7 +5,7 @@
 use crate::certificate::margins::{margins, AxisMargins, Margin};
 use crate::certificate::paper::{verdict, CaseFile, CASES};
 use crate::certificate::{
-    axis_plants, certify, load_or_solve, CacheOutcome, Certificate, Formulation,
+    axis_plants, certify, certify_coupled, load_or_solve, CacheOutcome, Certificate, Formulation,
 };
 use crate::params::Params;
 use anyhow::Context;
@@ -26,6 +26,10 @@ pub struct CertifyArgs {
     /// Also bisect the largest d2, the smallest m1 and the largest initial speed per axis.
     #[arg(long)]
     pub margins: bool,
+    /// Also solve the coupled x-y-yaw certificate (docs/certificate.md; about 10 s in release)
+    /// when the file does not already require it.
+    #[arg(long)]
+    pub coupled: bool,
     /// Cache directory (default: beside the params file).
     #[arg(long, value_name = "DIR")]
     pub cache_dir: Option<PathBuf>,
@@ -50,7 +54,7 @@ pub fn run(args: CertifyArgs) -> anyhow::Result<()> {
     let path = args.params.as_ref().context("--params is required")?;
     let params = Params::load(path)?;
     let formulation = args.formulation.unwrap_or(params.certificate.formulation);
-    let (cert, cache) = if args.no_cache {
+    let (mut cert, cache) = if args.no_cache {
         (certify(&params, formulation)?, None)
     } else {
         let dir = match &args.cache_dir {
@@ -60,6 +64,10 @@ pub fn run(args: CertifyArgs) -> anyhow::Result<()> {
         let (c, o) = load_or_solve(&params, formulation, &dir)?;
         (c, Some(o))
     };
+    if args.coupled && cert.coupled.is_none() {
+        let plants = axis_plants(&params)?;
+        cert.attach_coupled(certify_coupled(&params, &plants)?);
+    }
     let margins = if args.margins {
         let plants = axis_plants(&params)?;
         Some(margins(
@@ -179,6 +187,46 @@ fn print_text(
     println!("  assumptions:");
     for s in &cert.assumptions {
         println!("    - {s}");
+    }
+    if let Some(c) = &cert.coupled {
+        let pl = &c.data.plant;
+        println!(
+            "  coupled x-y-yaw ({}): {}, {:.0} ms",
+            if cert.coupled_required {
+                "required"
+            } else {
+                "reported only"
+            },
+            c.status.describe(),
+            c.solve_ms
+        );
+        println!(
+            "    inertia surge [{:.3}, {:.3}], sway [{:.3}, {:.3}] (gap {:.3}), yaw [{:.4}, {:.4}]",
+            pl.surge_mass[0],
+            pl.surge_mass[1],
+            pl.sway_mass[0],
+            pl.sway_mass[1],
+            pl.inertia_gap,
+            pl.yaw_inertia[0],
+            pl.yaw_inertia[1]
+        );
+        println!(
+            "    kinetic energy <= {:.3} J: |v_xy| <= {:.3} m/s, |r| <= {:.3} rad/s; damping x-y \
+             [{:.3}, {:.3}], yaw [{:.3}, {:.3}]",
+            pl.energy_bound,
+            pl.speed_bound,
+            pl.yaw_rate_bound,
+            pl.xy_damping[0],
+            pl.xy_damping[1],
+            pl.yaw_damping[0],
+            pl.yaw_damping[1]
+        );
+        println!(
+            "    coupling gains: Coriolis {:.3} N s/m, Munk {:.3} N m s/m",
+            pl.coriolis_gain, pl.munk_gain
+        );
+    } else if cert.coupled_required {
+        println!("  coupled x-y-yaw (required): not available (no vehicle model in the file)");
     }
     if let Some(ms) = margins {
         println!("  margins (everything else as in the file):");
