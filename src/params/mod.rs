@@ -2,8 +2,9 @@
 //!
 //! One file describes a vehicle and how it is flown: the Fossen model (`[vehicle]`), the thrusters
 //! (`[[thrusters]]`), the PD law (`[control]`), the delay bounds of Assumption 1 (`[delay]`), the
-//! certificate settings, the SITL and its link model, failsafes and streams. Every section denies
-//! unknown fields, and [`Params::validate`] names the field that is wrong.
+//! certificate settings, the SITL and its link model, failsafes, streams and the ground-station
+//! allow-list (`[security]`). Every section denies unknown fields, and [`Params::validate`]
+//! names the field that is wrong.
 
 mod control;
 mod link;
@@ -12,7 +13,7 @@ mod sections;
 mod vehicle;
 
 pub use control::{ControlParams, DelayBounds, AXIS_NAMES};
-pub use sections::{FailsafeAction, FailsafeParams, SitlParams, StreamParams};
+pub use sections::{FailsafeAction, FailsafeParams, SecurityParams, SitlParams, StreamParams};
 pub use vehicle::{ThrusterParams, VehicleParams};
 
 use serde::{Deserialize, Serialize};
@@ -52,6 +53,9 @@ pub struct Params {
     /// Telemetry stream rates towards the ground station.
     #[serde(default)]
     pub streams: StreamParams,
+    /// Which ground stations may change state (SYSID_MYGCS, SYSID_ENFORCE).
+    #[serde(default)]
+    pub security: SecurityParams,
 }
 
 /// A parameter file that could not be read, parsed or validated.
@@ -140,6 +144,7 @@ impl Params {
         self.link.validate()?;
         self.failsafe.validate()?;
         self.streams.validate()?;
+        self.security.validate()?;
         let model = crate::model::VehicleModel::new(self)?;
         model.check_saturation_box(&self.control.saturation_box(&model))?;
         Ok(())

@@ -113,6 +113,17 @@ fn sat_set(p: &mut Params, axis: usize, v: f64) -> Result<(), ParamsError> {
     Ok(())
 }
 
+/// An integer in `lo..=hi`, or why not (the field named as in the TOML file).
+fn integer(field: &str, v: f64, lo: u8, hi: u8) -> Result<u8, ParamsError> {
+    if v.fract() != 0.0 || !(f64::from(lo)..=f64::from(hi)).contains(&v) {
+        return Err(ParamsError::invalid(
+            field,
+            format!("must be an integer {lo}..{hi}, got {v}"),
+        ));
+    }
+    Ok(v as u8)
+}
+
 fn action(name: &str, v: f64) -> Result<FailsafeAction, ParamsError> {
     if v.fract() != 0.0 || !(0.0..=255.0).contains(&v) {
         return Err(ParamsError::invalid(name, format!("must be 0..4, got {v}")));
@@ -121,7 +132,7 @@ fn action(name: &str, v: f64) -> Result<FailsafeAction, ParamsError> {
         .ok_or_else(|| ParamsError::invalid(name, format!("must be 0..4, got {v}")))
 }
 
-static TABLE: [ParamDef; 27] = [
+static TABLE: [ParamDef; 29] = [
     float_param!(
         "PD_KP_X",
         true,
@@ -416,6 +427,38 @@ static TABLE: [ParamDef; 27] = [
         |p| p.streams.delay_hz,
         |p, v| p.streams.delay_hz = v
     ),
+    ParamDef {
+        name: "SYSID_MYGCS",
+        kind: MavParamType::MAV_PARAM_TYPE_INT16,
+        certified: false,
+        path: TomlPath {
+            section: "security",
+            key: "my_gcs",
+            index: None,
+        },
+        doc: "Ground station system id (1..255): the one allowed while SYSID_ENFORCE is 1",
+        get: |p| f64::from(p.security.my_gcs),
+        set: |p, v| {
+            p.security.my_gcs = integer("security.my_gcs", v, 1, 255)?;
+            Ok(())
+        },
+    },
+    ParamDef {
+        name: "SYSID_ENFORCE",
+        kind: MavParamType::MAV_PARAM_TYPE_INT8,
+        certified: false,
+        path: TomlPath {
+            section: "security",
+            key: "enforce",
+            index: None,
+        },
+        doc: "1: only SYSID_MYGCS (and [security] allow_gcs) may change state; 0: any system",
+        get: |p| f64::from(u8::from(p.security.enforce)),
+        set: |p, v| {
+            p.security.enforce = integer("security.enforce", v, 0, 1)? == 1;
+            Ok(())
+        },
+    },
 ];
 
 /// Every parameter, in index order.
@@ -518,6 +561,9 @@ fn same_value(a: &toml_edit::Value, b: &toml_edit::Value) -> bool {
         V::Integer(i) => Some(*i.value() as f64),
         _ => None,
     };
+    if let (Some(x), Some(y)) = (a.as_bool(), b.as_bool()) {
+        return x == y;
+    }
     match (num(a), num(b)) {
         (Some(x), Some(y)) => x == y,
         _ => match (a.as_str(), b.as_str()) {
@@ -539,6 +585,9 @@ pub fn save_into_toml(
     let mut doc: DocumentMut = original.parse().map_err(|e| tomlerr(&e))?;
     let fresh_text = toml::to_string(params).map_err(|e| tomlerr(&e))?;
     let fresh: DocumentMut = fresh_text.parse().map_err(|e| tomlerr(&e))?;
+    // What the file says now (a key it leaves out has its default there): a missing key is
+    // written only when the value differs from that.
+    let before: Option<Params> = toml::from_str(original).ok();
     let mut changed = Vec::new();
     for d in &TABLE {
         let TomlPath {
@@ -553,6 +602,10 @@ pub fn save_into_toml(
         else {
             continue; // e.g. a derived saturation box that the file leaves out
         };
+        let missing = doc.get(section).and_then(|s| s.get(key)).is_none();
+        if missing && before.as_ref().is_some_and(|b| d.get(b) == d.get(params)) {
+            continue;
+        }
         if !doc.contains_key(section) {
             doc.insert(section, Item::Table(Table::new()));
         }
@@ -647,6 +700,39 @@ mod tests {
     }
 
     #[test]
+    fn sysid_params_take_integers_in_range_only() {
+        let p = bluerov2();
+        let q = with_value(&p, "SYSID_MYGCS", 42.0).unwrap();
+        let q = with_value(&q, "SYSID_ENFORCE", 1.0).unwrap();
+        assert_eq!(q.security.allowed_gcs(), Some([42].into_iter().collect()));
+        assert_eq!(p.security.allowed_gcs(), None, "off by default");
+        for (name, bad) in [
+            ("SYSID_MYGCS", 0.0),
+            ("SYSID_MYGCS", 256.0),
+            ("SYSID_MYGCS", 2.5),
+            ("SYSID_MYGCS", -1.0),
+            ("SYSID_ENFORCE", 2.0),
+            ("SYSID_ENFORCE", 0.5),
+        ] {
+            let e = with_value(&p, name, bad).unwrap_err().to_string();
+            assert!(e.contains("must be an integer"), "{name} = {bad}: {e}");
+        }
+        // The list of further stations comes from the file only, and 0 is refused there.
+        let text = bluerov2_text()
+            .replacen("enforce = false", "enforce = true", 1)
+            .replacen("allow_gcs = []", "allow_gcs = [254, 7]", 1);
+        let r = Params::from_toml_str(&text).unwrap();
+        assert_eq!(
+            r.security.allowed_gcs(),
+            Some([255, 254, 7].into_iter().collect())
+        );
+        let e = Params::from_toml_str(&text.replace("[254, 7]", "[254, 0]"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("security.allow_gcs[1]"), "{e}");
+    }
+
+    #[test]
     fn wire_values_are_rounded_to_their_f32_decimal() {
         assert_eq!(from_wire(0.1), 0.1);
         assert_eq!(from_wire(55.0), 55.0);
@@ -706,8 +792,23 @@ mod tests {
         let end = text[cut..].find("[streams]").unwrap() + cut;
         let without = format!("{}{}", &text[..cut], &text[end..]);
         let p = Params::from_toml_str(&without).unwrap();
+        let (same, changed) = save_into_toml(&without, &p).unwrap();
+        assert!(
+            changed.is_empty(),
+            "defaults left out are not written: {changed:?}"
+        );
+        assert_eq!(same, without);
         let q = with_value(&p, "FS_GCS_TIMEOUT", 9.0).unwrap();
         let (new, _) = save_into_toml(&without, &q).unwrap();
+        assert_eq!(Params::from_toml_str(&new).unwrap(), q);
+        // Without [security], saving SYSID_* adds it.
+        let cut = without.find("[security]").unwrap();
+        let without = &without[..cut];
+        let q = with_value(&q, "SYSID_MYGCS", 200.0).unwrap();
+        let q = with_value(&q, "SYSID_ENFORCE", 1.0).unwrap();
+        let (new, changed) = save_into_toml(without, &q).unwrap();
+        assert!(changed.contains(&"SYSID_MYGCS") && changed.contains(&"SYSID_ENFORCE"));
+        assert!(new.contains("[security]"), "{new}");
         assert_eq!(Params::from_toml_str(&new).unwrap(), q);
     }
 }

@@ -1,7 +1,8 @@
-//! The `[sitl]`, `[failsafe]` and `[streams]` sections.
+//! The `[sitl]`, `[failsafe]`, `[streams]` and `[security]` sections.
 
 use super::{non_negative, positive, ParamsError};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeSet;
 
 /// The simulated plant's rates, initial state and vehicle-side command timeout.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -194,6 +195,67 @@ impl StreamParams {
                     format!("must be <= 100 Hz, got {hz}"),
                 ));
             }
+        }
+        Ok(())
+    }
+}
+
+/// Which ground stations may change the vehicle's state (ArduPilot's SYSID_MYGCS and
+/// SYSID_ENFORCE, plus a list for several stations):
+///
+/// ```toml
+/// [security]
+/// my_gcs = 255          # SYSID_MYGCS
+/// enforce = true        # SYSID_ENFORCE
+/// allow_gcs = [254]     # further stations allowed while enforce is on
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SecurityParams {
+    /// SYSID_MYGCS: the ground station's system id (1..=255). While `enforce` is on, its
+    /// heartbeats (and those of `allow_gcs`) are the ones that count for the GCS failsafe.
+    pub my_gcs: u8,
+    /// SYSID_ENFORCE: state-changing messages from system ids other than `my_gcs` and
+    /// `allow_gcs` are ignored and counted; reads and telemetry still flow to everyone.
+    pub enforce: bool,
+    /// Further ground-station system ids allowed, besides `my_gcs`, while `enforce` is on.
+    pub allow_gcs: Vec<u8>,
+}
+
+impl Default for SecurityParams {
+    /// ArduPilot's defaults: SYSID_MYGCS 255, not enforced, no further stations.
+    fn default() -> Self {
+        Self {
+            my_gcs: 255,
+            enforce: false,
+            allow_gcs: Vec::new(),
+        }
+    }
+}
+
+impl SecurityParams {
+    /// The system ids allowed to change state: `my_gcs` and `allow_gcs` while `enforce` is on,
+    /// `None` (any) otherwise.
+    pub fn allowed_gcs(&self) -> Option<BTreeSet<u8>> {
+        self.enforce.then(|| {
+            std::iter::once(self.my_gcs)
+                .chain(self.allow_gcs.iter().copied())
+                .collect()
+        })
+    }
+
+    pub(crate) fn validate(&self) -> Result<(), ParamsError> {
+        if self.my_gcs == 0 {
+            return Err(ParamsError::invalid(
+                "security.my_gcs",
+                "must be 1..255 (0 is the broadcast id), got 0",
+            ));
+        }
+        if let Some(i) = self.allow_gcs.iter().position(|&id| id == 0) {
+            return Err(ParamsError::invalid(
+                format!("security.allow_gcs[{i}]"),
+                "must be 1..255 (0 is the broadcast id), got 0",
+            ));
         }
         Ok(())
     }
