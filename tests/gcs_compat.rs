@@ -12,37 +12,12 @@
 mod common;
 
 use common::*;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Duration;
-
-/// A fresh directory holding a copy of params/bluerov2.toml and the cached certificates.
-fn scratch(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rovbridge-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    for entry in std::fs::read_dir(root().join("params")).unwrap() {
-        let path = entry.unwrap().path();
-        let name = path.file_name().unwrap().to_string_lossy().to_string();
-        if name == "bluerov2.toml" || (name.starts_with("certificate-") && name.ends_with(".json"))
-        {
-            std::fs::copy(&path, dir.join(&name)).unwrap();
-        }
-    }
-    dir
-}
 
 /// Starts `rovbridge sim --lockstep` on `params`, listening for the ground station.
 async fn start(params: &Path, extra: &[&str]) -> (Proc, String) {
-    let mut args = vec![
-        "sim".to_string(),
-        "--params".into(),
-        params.display().to_string(),
-        "--gcs".into(),
-        "udpin:127.0.0.1:0".into(),
-        "--sitl".into(),
-        sitl_bin().display().to_string(),
-        "--lockstep".into(),
-    ];
+    let mut args = sim_args(params, "udpin:127.0.0.1:0", &["--lockstep"]);
     args.extend(extra.iter().map(|s| s.to_string()));
     let sim = spawn_ready(&rovbridge_bin(), &args).await;
     let gcs = ready_field(&sim.ready, "gcs");
@@ -69,26 +44,14 @@ async fn script(scenario: &str, gcs: &str) -> String {
     stdout
 }
 
-/// Stops the bridge with SIGTERM (so it closes its tlog) and waits for it.
-async fn stop(mut sim: Proc) {
-    if let Some(pid) = sim.child.id() {
-        // SAFETY: kill(2) on our own child's pid has no memory-safety preconditions.
-        unsafe { libc::kill(pid as i32, libc::SIGTERM) };
-    }
-    tokio::time::timeout(Duration::from_secs(10), sim.child.wait())
-        .await
-        .expect("rovbridge stops on SIGTERM")
-        .unwrap();
-}
-
 #[tokio::test]
 async fn pymavlink_parameters_round_trip_refuse_recertify_and_save() {
-    let dir = scratch("gcs-params");
-    let params = dir.join("bluerov2.toml");
+    let params = scratch_params("gcs-params");
+    let dir = params.parent().unwrap().to_path_buf();
     let before = std::fs::read_to_string(&params).unwrap();
     let (sim, gcs) = start(&params, &[]).await;
     script("params", &gcs).await;
-    stop(sim).await;
+    sim.stop().await;
     let after = std::fs::read_to_string(&params).unwrap();
     assert!(after.contains("kd = [31.0, 31.0, 30.0, 0.5]"), "{after}");
     assert!(after.contains("gcs_timeout = 7.0"), "{after}");
@@ -111,13 +74,13 @@ async fn pymavlink_parameters_round_trip_refuse_recertify_and_save() {
 
 #[tokio::test]
 async fn pymavlink_global_target_reposition_and_mission_with_tlog() {
-    let dir = scratch("gcs-flight");
-    let params = dir.join("bluerov2.toml");
+    let params = scratch_params("gcs-flight");
+    let dir = params.parent().unwrap().to_path_buf();
     let tlog = dir.join("flight.tlog");
     let tlog_arg = tlog.display().to_string();
     let (sim, gcs) = start(&params, &["--tlog", &tlog_arg]).await;
     script("flight", &gcs).await;
-    stop(sim).await;
+    sim.stop().await;
 
     // pymavlink's own reader parses the log, both directions included.
     let out = tokio::process::Command::new(python())
@@ -177,8 +140,8 @@ async fn params_cli(args: &[&str]) -> (bool, String) {
 
 #[tokio::test]
 async fn params_export_and_import_parm_files() {
-    let dir = scratch("parm");
-    let params = dir.join("bluerov2.toml");
+    let params = scratch_params("parm");
+    let dir = params.parent().unwrap().to_path_buf();
     let p = params.display().to_string();
     let parm = dir.join("sub.parm");
     let f = parm.display().to_string();

@@ -55,14 +55,21 @@ impl Drop for Proc {
 
 /// Starts `bin args...` and waits (10 s at most) for its `... ready ...` line on stdout.
 pub async fn spawn_ready(bin: &Path, args: &[String]) -> Proc {
-    let mut child = Command::new(bin)
-        .args(args)
+    let mut command = Command::new(bin);
+    command.args(args).stderr(Stdio::inherit());
+    spawn_ready_command(command).await
+}
+
+/// Starts `command` (in the repository root, stdout piped, killed on drop) and waits (10 s at
+/// most) for its `... ready ...` line on stdout.
+pub async fn spawn_ready_command(mut command: Command) -> Proc {
+    let what = format!("{:?}", command.as_std().get_program());
+    let mut child = command
         .current_dir(root())
         .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
         .kill_on_drop(true)
         .spawn()
-        .unwrap_or_else(|e| panic!("spawn {}: {e}", bin.display()));
+        .unwrap_or_else(|e| panic!("spawn {what}: {e}"));
     let stdout = child.stdout.take().unwrap();
     let mut lines = BufReader::new(stdout).lines();
     let ready = tokio::time::timeout(Duration::from_secs(10), async {
@@ -71,13 +78,60 @@ pub async fn spawn_ready(bin: &Path, args: &[String]) -> Proc {
                 return line;
             }
         }
-        panic!("{} exited before it was ready", bin.display());
+        panic!("{what} exited before it was ready");
     })
     .await
     .expect("process ready within 10 s");
     // Keep draining stdout so the child never blocks on a full pipe.
     tokio::spawn(async move { while let Ok(Some(_)) = lines.next_line().await {} });
     Proc { child, ready }
+}
+
+impl Proc {
+    /// Kills the process with SIGKILL (no clean-up of any kind) and waits for it.
+    pub async fn kill_hard(mut self) {
+        self.child.start_kill().unwrap();
+        tokio::time::timeout(Duration::from_secs(10), self.child.wait())
+            .await
+            .expect("process gone after SIGKILL")
+            .unwrap();
+    }
+
+    /// Stops the process with SIGTERM (so it closes its files) and waits for it.
+    pub async fn stop(mut self) {
+        if let Some(pid) = self.child.id() {
+            // SAFETY: kill(2) on our own child's pid has no memory-safety preconditions.
+            unsafe { libc::kill(pid as i32, libc::SIGTERM) };
+        }
+        tokio::time::timeout(Duration::from_secs(10), self.child.wait())
+            .await
+            .expect("process stops on SIGTERM")
+            .unwrap();
+    }
+}
+
+/// A fresh scratch directory for this test process.
+pub fn scratch_dir(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rovbridge-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A fresh scratch directory holding a copy of params/bluerov2.toml and the cached
+/// certificates; returns the copy's path. Saving, re-certifying and signing key files then
+/// never touch the repository.
+pub fn scratch_params(tag: &str) -> PathBuf {
+    let dir = scratch_dir(tag);
+    for entry in std::fs::read_dir(root().join("params")).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().to_string();
+        if name == "bluerov2.toml" || (name.starts_with("certificate-") && name.ends_with(".json"))
+        {
+            std::fs::copy(&path, dir.join(&name)).unwrap();
+        }
+    }
+    dir.join("bluerov2.toml")
 }
 
 /// The value of `key=` in a ready line.
@@ -104,6 +158,26 @@ impl Gcs {
         Self {
             link: Link::from_udp_socket(sock, None),
             enc: Encoder::new(255, 190),
+            port,
+        }
+    }
+
+    /// Binds 127.0.0.1:0 as system `sysid` (component 190).
+    pub async fn bind_as(sysid: u8) -> Self {
+        let mut gcs = Self::bind().await;
+        gcs.enc = Encoder::new(sysid, 190);
+        gcs
+    }
+
+    /// A second station, system `sysid`, on a socket of its own that speaks to the bridge's
+    /// ground-station socket at `bridge` (HOST:PORT) and hears what the bridge sends it.
+    pub async fn connect(bridge: &str, sysid: u8) -> Self {
+        let sock = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+        let port = sock.local_addr().unwrap().port();
+        sock.connect(bridge).await.unwrap();
+        Self {
+            link: Link::from_udp_socket(sock, Some(bridge.parse().unwrap())),
+            enc: Encoder::new(sysid, 190),
             port,
         }
     }
@@ -161,6 +235,51 @@ impl Gcs {
                 }
             }
         }
+    }
+
+    /// Discards what arrives until nothing has for `quiet` (10 s at most).
+    pub async fn drain(&mut self, quiet: Duration) {
+        let deadline = tokio::time::Instant::now() + Duration::from_secs(10);
+        while self.recv(quiet).await.is_some() {
+            assert!(tokio::time::Instant::now() < deadline, "never quiet");
+        }
+    }
+
+    /// Sends a PARAM_SET and returns the value the vehicle echoes (the old one if refused).
+    pub async fn param_set(&mut self, name: &str, value: f32) -> f32 {
+        self.send(&MavMessage::PARAM_SET(PARAM_SET_DATA {
+            param_value: value,
+            target_system: 1,
+            target_component: 1,
+            param_id: name.into(),
+            param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+        }));
+        self.param_value(name).await
+    }
+
+    /// Reads one parameter by name (PARAM_REQUEST_READ).
+    pub async fn param_read(&mut self, name: &str) -> f32 {
+        self.send(&MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
+            param_index: -1,
+            target_system: 1,
+            target_component: 1,
+            param_id: name.into(),
+        }));
+        self.param_value(name).await
+    }
+
+    async fn param_value(&mut self, name: &str) -> f32 {
+        self.wait_for(
+            Duration::from_secs(5),
+            &format!("PARAM_VALUE {name}"),
+            |m| match m {
+                MavMessage::PARAM_VALUE(p) if p.param_id.to_str() == Ok(name) => {
+                    Some(p.param_value)
+                }
+                _ => None,
+            },
+        )
+        .await
     }
 
     /// Waits for the first HEARTBEAT (readiness).
@@ -296,18 +415,26 @@ impl Gcs {
     }
 }
 
-/// Starts `rovbridge sim` (lockstep unless `extra` says otherwise) towards `gcs`.
-pub async fn start_sim(gcs: &Gcs, extra: &[&str]) -> Proc {
+/// The arguments of `rovbridge sim` on `params` with its ground station at `gcs` (a link
+/// address) and the simulator under test, then `extra`.
+pub fn sim_args(params: &Path, gcs: &str, extra: &[&str]) -> Vec<String> {
     let mut args = vec![
         "sim".to_string(),
         "--params".into(),
-        default_params().display().to_string(),
+        params.display().to_string(),
         "--gcs".into(),
-        gcs.addr(),
+        gcs.to_string(),
         "--sitl".into(),
         sitl_bin().display().to_string(),
     ];
     args.extend(extra.iter().map(|s| s.to_string()));
+    args
+}
+
+/// Starts `rovbridge sim` on the default parameters (in real time unless `extra` says
+/// `--lockstep`) towards `gcs`.
+pub async fn start_sim(gcs: &Gcs, extra: &[&str]) -> Proc {
+    let args = sim_args(&default_params(), &gcs.addr(), extra);
     spawn_ready(&rovbridge_bin(), &args).await
 }
 
@@ -339,16 +466,11 @@ pub async fn run_script_against_sim(
             .kill_on_drop(true)
             .output(),
     );
-    let mut args = vec![
-        "sim".to_string(),
-        "--params".into(),
-        default_params().display().to_string(),
-        "--gcs".into(),
-        format!("udpout:127.0.0.1:{port}"),
-        "--sitl".into(),
-        sitl_bin().display().to_string(),
-    ];
-    args.extend(sim_extra.iter().map(|s| s.to_string()));
+    let args = sim_args(
+        &default_params(),
+        &format!("udpout:127.0.0.1:{port}"),
+        sim_extra,
+    );
     let _sim = spawn_ready(&rovbridge_bin(), &args).await;
     tokio::time::timeout(within, script)
         .await
