@@ -39,13 +39,16 @@ struct CommonArgs {
     /// Ground-station link (udpin:, udpout:, serial:PORT:BAUD).
     #[arg(long, default_value = "udpout:127.0.0.1:14550")]
     gcs: LinkAddr,
-    /// MAVLink 2 signing key for the ground-station link: a file of 32 raw bytes or 64 hex
-    /// digits. Without it signing starts off (a SETUP_SIGNING from the ground station turns it on).
+    /// MAVLink 2 signing key file for the ground-station link (32 raw bytes or 64 hex digits),
+    /// which must exist. A key set by SETUP_SIGNING is written there (a signing-off one removes
+    /// it). Default: PARAMS with the extension `.signing.key`, used if it exists; without a key
+    /// signing starts off (a SETUP_SIGNING from the ground station turns it on).
     #[arg(long = "signing-key", value_name = "FILE")]
     signing_key: Option<PathBuf>,
     /// Ground-station system ids allowed to change state (comma-separated); other systems may
-    /// only read. Default: any.
-    #[arg(long = "allow-gcs", value_name = "SYSID,...", value_delimiter = ',')]
+    /// only read. Overrides SYSID_MYGCS / SYSID_ENFORCE ([security] in the params file) for this
+    /// run. Default: those parameters (any system while SYSID_ENFORCE is 0).
+    #[arg(long = "allow-gcs", value_name = "SYSID,...", value_delimiter = ',', value_parser = clap::value_parser!(u8).range(1..))]
     allow_gcs: Vec<u8>,
     /// Record the ground-station link to this file in pymavlink's tlog format.
     #[arg(long, value_name = "FILE")]
@@ -111,9 +114,9 @@ fn load(path: &PathBuf) -> anyhow::Result<Params> {
 
 async fn run(a: RunArgs) -> anyhow::Result<()> {
     let params = load(&a.common.params)?;
-    let vehicle = make_vehicle(params, &a.common.params)?;
+    let vehicle = make_vehicle(params, &a.common)?;
     let gcs = Link::open(&a.common.gcs).await?;
-    let gcs = secure_gcs(gcs, &a.common)?;
+    let gcs = secure_gcs(gcs, &a.common, &vehicle)?;
     let plant = Link::open(&a.plant).await?;
     println!("rovbridge ready gcs={} plant={}", gcs.local, plant.local);
     let services = services(&a.common)?;
@@ -130,7 +133,7 @@ async fn run(a: RunArgs) -> anyhow::Result<()> {
 
 async fn sim(a: SimArgs) -> anyhow::Result<()> {
     let params = load(&a.common.params)?;
-    let vehicle = make_vehicle(params, &a.common.params)?;
+    let vehicle = make_vehicle(params, &a.common)?;
     let mut extra = vec!["--speedup".to_string(), a.speedup.to_string()];
     if a.lockstep {
         extra.push("--lockstep".into());
@@ -156,7 +159,7 @@ async fn sim(a: SimArgs) -> anyhow::Result<()> {
         }
         None => (Link::open(&a.common.gcs).await?, None),
     };
-    let gcs = secure_gcs(gcs, &a.common)?;
+    let gcs = secure_gcs(gcs, &a.common, &vehicle)?;
     println!("rovbridge ready gcs={} plant={}", gcs.local, plant.local);
     let demo_done = async {
         match demo {
@@ -213,23 +216,29 @@ async fn sim(a: SimArgs) -> anyhow::Result<()> {
     }
 }
 
-/// Puts the signing key and the allow-list on the ground-station link (the key is never logged).
-fn secure_gcs(mut gcs: Link, a: &CommonArgs) -> anyhow::Result<Link> {
+/// Puts the signing key, its file and the vehicle's allow-list on the ground-station link (the
+/// key is never logged).
+fn secure_gcs(mut gcs: Link, a: &CommonArgs, vehicle: &Vehicle) -> anyhow::Result<Link> {
+    use rovbridge::link::security::default_key_file;
     use rovbridge::link::{Security, SecurityConfig, SigningKey};
-    let key = a
-        .signing_key
-        .as_deref()
-        .map(SigningKey::from_file)
-        .transpose()?;
-    let allowed_gcs = (!a.allow_gcs.is_empty()).then(|| a.allow_gcs.iter().copied().collect());
+    let (key, key_file) = match &a.signing_key {
+        Some(file) => (Some(SigningKey::from_file(file)?), file.clone()),
+        None => {
+            let file = default_key_file(&a.params);
+            (SigningKey::from_file_if_exists(&file)?, file)
+        }
+    };
+    let allowed_gcs = vehicle.allowed_gcs();
     tracing::info!(
         signing = key.is_some(),
-        allowed_gcs = ?allowed_gcs,
+        key_file = %key_file.display(),
+        allowed_gcs = ?*allowed_gcs.borrow(),
         "ground-station link security"
     );
     let config = SecurityConfig {
         key,
         allowed_gcs,
+        key_file: Some(key_file),
         ..SecurityConfig::default()
     };
     gcs.secure(std::sync::Arc::new(Security::new(config)));
@@ -247,7 +256,12 @@ fn services(a: &CommonArgs) -> anyhow::Result<rovbridge::runner::Services> {
     Ok(s)
 }
 
-fn make_vehicle(params: Params, path: &std::path::Path) -> anyhow::Result<Vehicle> {
-    let gate = rovbridge::vehicle::CertificateGate::for_params(&params, path);
-    Ok(Vehicle::new(params, Box::new(gate))?)
+/// The vehicle for `params`, with `--allow-gcs` in force if given.
+fn make_vehicle(params: Params, a: &CommonArgs) -> anyhow::Result<Vehicle> {
+    let gate = rovbridge::vehicle::CertificateGate::for_params(&params, &a.params);
+    let mut vehicle = Vehicle::new(params, Box::new(gate))?;
+    if !a.allow_gcs.is_empty() {
+        vehicle.override_allowed_gcs(Some(a.allow_gcs.iter().copied().collect()));
+    }
+    Ok(vehicle)
 }

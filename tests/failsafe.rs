@@ -195,3 +195,89 @@ fn another_systems_heartbeat_does_not_keep_the_gcs_failsafe_quiet() {
     );
     assert!(!l.bridge.is_armed());
 }
+
+#[test]
+fn with_sysid_enforce_the_allowed_gcs_heartbeat_counts_not_the_first_seen() {
+    let mut p = Params::load(default_params()).unwrap();
+    p.failsafe.gcs_timeout = 2.0;
+    p.security.my_gcs = 42;
+    p.security.enforce = true;
+    // A station outside the allow-list is seen first; the allowed one (42) keeps beating.
+    let mut l = Loop::new(&p);
+    heartbeat(&mut l, 255, MavType::MAV_TYPE_GCS);
+    heartbeat(&mut l, 42, MavType::MAV_TYPE_GCS);
+    l.arm_guided();
+    for _ in 0..4 {
+        let t = l.now() + 1.0;
+        l.run_until(t, |_| false);
+        heartbeat(&mut l, 42, MavType::MAV_TYPE_GCS);
+    }
+    assert!(
+        l.bridge.is_armed() && !l.bridge.in_failsafe(),
+        "{:?}",
+        l.texts
+    );
+    // Now only 255 beats: it is not the allowed station, the failsafe fires.
+    for _ in 0..3 {
+        let t = l.now() + 1.0;
+        l.run_until(t, |_| false);
+        heartbeat(&mut l, 255, MavType::MAV_TYPE_GCS);
+    }
+    assert!(l.bridge.in_failsafe(), "{:?}", l.texts);
+    assert!(
+        l.texts.iter().any(|t| t.contains("GCS 42 heartbeat lost")),
+        "{:?}",
+        l.texts
+    );
+    assert!(!l.bridge.is_armed());
+}
+
+#[test]
+fn enforcing_forgets_a_station_no_longer_allowed_until_the_allowed_one_beats() {
+    let mut p = Params::load(default_params()).unwrap();
+    p.failsafe.gcs_timeout = 2.0;
+    let mut l = Loop::new(&p);
+    // 255 is seen first, then SYSID_MYGCS = 42 and SYSID_ENFORCE = 1 (42 has not beaten yet).
+    heartbeat(&mut l, 255, MavType::MAV_TYPE_GCS);
+    l.arm_guided();
+    let mut q = p.clone();
+    q.security.my_gcs = 42;
+    q.security.enforce = true;
+    set_params(&mut l, &q);
+    let t = l.now() + 5.0;
+    l.run_until(t, |_| false);
+    assert!(
+        !l.bridge.in_failsafe() && l.bridge.is_armed(),
+        "the silent, no longer allowed 255 fired the failsafe: {:?}",
+        l.texts
+    );
+    // Once 42 was heard, its silence is a failsafe.
+    heartbeat(&mut l, 42, MavType::MAV_TYPE_GCS);
+    let t = l.now() + 2.5;
+    l.run_until(t, |_| false);
+    assert!(l.bridge.in_failsafe(), "{:?}", l.texts);
+}
+
+/// Sets every SYSID_* value of `q` by PARAM_SET from system 255, as a ground station does.
+fn set_params(l: &mut Loop, q: &Params) {
+    let h = MavHeader {
+        system_id: 255,
+        component_id: 190,
+        sequence: 0,
+    };
+    for (name, value) in [
+        ("SYSID_MYGCS", f32::from(q.security.my_gcs)),
+        ("SYSID_ENFORCE", f32::from(u8::from(q.security.enforce))),
+    ] {
+        let m = MavMessage::PARAM_SET(PARAM_SET_DATA {
+            param_value: value,
+            target_system: 1,
+            target_component: 1,
+            param_id: name.into(),
+            param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+        });
+        l.bridge
+            .handle_gcs(Duration::from_nanos(l.sim.now()), &h, &m);
+    }
+    assert_eq!(l.bridge.params().security, q.security);
+}

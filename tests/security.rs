@@ -7,13 +7,11 @@ mod common;
 
 use common::*;
 use mavlink::dialects::common::*;
-use rovbridge::link::{Encoder, Link, Security, SecurityConfig, SigningKey};
+use rovbridge::link::{Encoder, Security, SecurityConfig, SigningKey};
 use std::net::UdpSocket as StdUdpSocket;
-use std::path::PathBuf;
-use std::process::Stdio;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
-use tokio::io::{AsyncBufReadExt, BufReader};
 use tokio::process::Command;
 
 const POS_ONLY_WITH_YAW: u16 = 0x09F8;
@@ -26,59 +24,26 @@ fn hex(key: &[u8]) -> String {
     key.iter().map(|b| format!("{b:02x}")).collect()
 }
 
-/// A scratch directory for this test process.
-fn scratch(name: &str) -> PathBuf {
-    let dir =
-        std::env::temp_dir().join(format!("rovbridge-security-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 /// Writes KEY as hex into a 0600 file.
 fn key_file(name: &str) -> PathBuf {
     use std::os::unix::fs::PermissionsExt;
-    let path = scratch(name).join("signing.key");
+    let path = scratch_dir(name).join("signing.key");
     std::fs::write(&path, hex(&KEY) + "\n").unwrap();
     std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600)).unwrap();
     path
 }
 
-/// `rovbridge sim --lockstep` with `extra`, its stdout and stderr logged to a file (with
+/// `rovbridge sim --lockstep` on `params` with `extra`, its stderr logged to `log` (with
 /// RUST_LOG=debug, so the log is as talkative as it gets).
-async fn start_logged(gcs_addr: &str, extra: &[&str], log: &PathBuf) -> Proc {
-    let mut args = vec![
-        "sim".to_string(),
-        "--params".into(),
-        default_params().display().to_string(),
-        "--gcs".into(),
-        gcs_addr.to_string(),
-        "--sitl".into(),
-        sitl_bin().display().to_string(),
-        "--lockstep".into(),
-    ];
+async fn start_logged(params: &Path, gcs_addr: &str, extra: &[&str], log: &Path) -> Proc {
+    let mut args = sim_args(params, gcs_addr, &["--lockstep"]);
     args.extend(extra.iter().map(|s| s.to_string()));
-    let mut child = Command::new(rovbridge_bin())
+    let mut command = Command::new(rovbridge_bin());
+    command
         .args(&args)
-        .current_dir(root())
         .env("RUST_LOG", "debug")
-        .stdout(Stdio::piped())
-        .stderr(std::fs::File::create(log).unwrap())
-        .kill_on_drop(true)
-        .spawn()
-        .unwrap();
-    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
-    let ready = tokio::time::timeout(Duration::from_secs(10), async {
-        while let Some(line) = lines.next_line().await.unwrap() {
-            if line.contains(" ready ") {
-                return line;
-            }
-        }
-        panic!("rovbridge exited before it was ready");
-    })
-    .await
-    .expect("ready within 10 s");
-    tokio::spawn(async move { while let Ok(Some(_)) = lines.next_line().await {} });
-    Proc { child, ready }
+        .stderr(std::fs::File::create(log).unwrap());
+    spawn_ready_command(command).await
 }
 
 /// A ground station whose link signs everything it sends with `key` and refuses whatever
@@ -130,7 +95,7 @@ async fn armed_over(gcs: &mut Gcs, n: usize) -> Vec<bool> {
     out
 }
 
-fn assert_key_not_in(log: &PathBuf, key: &[u8]) {
+fn assert_key_not_in(log: &Path, key: &[u8]) {
     let text = std::fs::read(log).unwrap();
     assert!(!text.is_empty(), "the log is empty: nothing was checked");
     let lower = hex(key);
@@ -153,10 +118,16 @@ fn assert_key_not_in(log: &PathBuf, key: &[u8]) {
 
 #[tokio::test]
 async fn with_signing_on_unsigned_target_unsigned_arm_and_replay_are_refused() {
-    let log = scratch("refused").join("bridge.log");
     let key = key_file("refused");
+    let log = key.with_file_name("bridge.log");
     let mut gcs = signing_gcs(KEY).await;
-    let sim = start_logged(&gcs.addr(), &["--signing-key", key.to_str().unwrap()], &log).await;
+    let sim = start_logged(
+        &default_params(),
+        &gcs.addr(),
+        &["--signing-key", key.to_str().unwrap()],
+        &log,
+    )
+    .await;
     let bridge = ready_field(&sim.ready, "gcs");
     let vandal = StdUdpSocket::bind("127.0.0.1:0").unwrap();
     let mut plain = Encoder::new(255, 190);
@@ -231,15 +202,17 @@ async fn with_signing_on_unsigned_target_unsigned_arm_and_replay_are_refused() {
     let c = gcs.link.security().unwrap().counters();
     assert_eq!((c.unsigned_refused, c.bad_signature), (0, 0), "{c:?}");
     assert!(c.admitted_signed > 10, "{c:?}");
-    drop(sim);
+    sim.stop().await;
     assert_key_not_in(&log, &KEY);
 }
 
 #[tokio::test]
 async fn setup_signing_from_the_gcs_turns_signing_on_and_the_key_is_never_sent() {
-    let log = scratch("setup").join("bridge.log");
+    // On a scratch copy: the key SETUP_SIGNING sets is saved beside the params file.
+    let params = scratch_params("setup");
+    let log = params.with_file_name("bridge.log");
     let mut gcs = Gcs::bind().await;
-    let sim = start_logged(&gcs.addr(), &[], &log).await;
+    let sim = start_logged(&params, &gcs.addr(), &[], &log).await;
     gcs.wait_heartbeat().await;
     let setup = MavMessage::SETUP_SIGNING(SETUP_SIGNING_DATA {
         initial_timestamp: 0,
@@ -327,13 +300,7 @@ async fn allow_list_drops_commands_from_other_systems_while_telemetry_flows() {
 
     // System 42 (not allowed) on its own socket: its commands are dropped, its reads
     // answered, and it gets the telemetry.
-    let sock = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
-    sock.connect(&bridge).await.unwrap();
-    let mut stranger = Gcs {
-        link: Link::from_udp_socket(sock, Some(bridge.parse().unwrap())),
-        enc: Encoder::new(42, 190),
-        port: 0,
-    };
+    let mut stranger = Gcs::connect(&bridge, 42).await;
     stranger.send(&MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
         command: MavCmd::MAV_CMD_DO_SET_MODE,
         param1: 1.0,
@@ -383,19 +350,19 @@ async fn allow_list_drops_commands_from_other_systems_while_telemetry_flows() {
 
 #[tokio::test]
 async fn pymavlink_with_the_key_flies_a_target() {
-    let log = scratch("pymavlink").join("bridge.log");
     let key = key_file("pymavlink");
+    let log = key.with_file_name("bridge.log");
     let sim = start_logged(
+        &default_params(),
         "udpin:127.0.0.1:0",
         &["--signing-key", key.to_str().unwrap()],
         &log,
     )
     .await;
     let bridge = ready_field(&sim.ready, "gcs");
-    let python = std::env::var("ROVBRIDGE_PYTHON").unwrap_or_else(|_| "python3".into());
     let out = tokio::time::timeout(
         Duration::from_secs(120),
-        Command::new(python)
+        Command::new(python())
             .arg(root().join("tests/python/signing_goto.py"))
             .args(["--connect", &format!("udpout:{bridge}")])
             .args(["--key-hex", &hex(&KEY), "--timeout", "90"])
@@ -415,4 +382,151 @@ async fn pymavlink_with_the_key_flies_a_target() {
     assert!(stdout.contains("unsigned target ignored"), "{stdout}");
     drop(sim);
     assert_key_not_in(&log, &KEY);
+}
+
+/// Runs tests/python/signing_restart.py `phase` against the bridge at `bridge` (HOST:PORT);
+/// panics with its output unless it passes.
+async fn signing_restart_script(phase: &str, bridge: &str) -> String {
+    let out = tokio::time::timeout(
+        Duration::from_secs(60),
+        Command::new(python())
+            .arg(root().join("tests/python/signing_restart.py"))
+            .args([phase, "--connect", &format!("udpout:{bridge}")])
+            .args(["--key-hex", &hex(&KEY)])
+            .kill_on_drop(true)
+            .output(),
+    )
+    .await
+    .expect("signing_restart.py finishes")
+    .expect("python runs");
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success() && stdout.contains(&format!("PASS {phase}")),
+        "signing_restart.py {phase} failed:\n{stdout}\n{stderr}"
+    );
+    stdout
+}
+
+#[tokio::test]
+async fn a_key_set_by_setup_signing_survives_a_restart() {
+    use std::os::unix::fs::PermissionsExt;
+    let params = scratch_params("signing-restart");
+    let key_file = params.with_file_name("bluerov2.signing.key");
+    let log = params.with_file_name("bridge.log");
+    let sim = start_logged(&params, "udpin:127.0.0.1:0", &[], &log).await;
+    assert!(!key_file.exists());
+    let out = signing_restart_script("setup", &ready_field(&sim.ready, "gcs")).await;
+    assert!(out.contains("signed command accepted"), "{out}");
+    // Saved beside the params file, 0600, as hex.
+    let mode = std::fs::metadata(&key_file).unwrap().permissions().mode();
+    assert_eq!(mode & 0o777, 0o600, "key file mode {mode:o}");
+    assert_eq!(SigningKey::from_file(&key_file).unwrap().expose(), &KEY);
+    sim.kill_hard().await;
+    assert_key_not_in(&log, &KEY);
+
+    // The restarted bridge signs with the saved key and refuses what is unsigned.
+    let log = params.with_file_name("bridge-restarted.log");
+    let sim = start_logged(&params, "udpin:127.0.0.1:0", &[], &log).await;
+    let out = signing_restart_script("check", &ready_field(&sim.ready, "gcs")).await;
+    for line in [
+        "vehicle signs with the saved key",
+        "unsigned arm ignored",
+        "signed arm accepted",
+    ] {
+        assert!(out.contains(line), "{out}");
+    }
+    drop(sim);
+    assert_key_not_in(&log, &KEY);
+    let _ = std::fs::remove_dir_all(params.parent().unwrap());
+}
+
+#[tokio::test]
+async fn sysid_enforce_set_by_param_set_ignores_another_station_while_telemetry_flows() {
+    const A: u8 = 200;
+    const B: u8 = 255; // ArduPilot's default SYSID_MYGCS: not special once A is the GCS
+    let mut a = Gcs::bind_as(A).await;
+    let sim = start_sim(&a, &["--lockstep"]).await;
+    let bridge = ready_field(&sim.ready, "gcs");
+    a.wait_heartbeat().await;
+    let mut b = Gcs::connect(&bridge, B).await;
+    b.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        mavtype: MavType::MAV_TYPE_GCS,
+        ..Default::default()
+    }));
+    b.wait_heartbeat().await;
+
+    assert_eq!(a.param_set("SYSID_MYGCS", f32::from(A)).await, f32::from(A));
+    assert_eq!(a.param_set("SYSID_ENFORCE", 1.0).await, 1.0);
+    // Out of range: refused, the value in force echoed.
+    assert_eq!(a.param_set("SYSID_MYGCS", 0.0).await, f32::from(A));
+    assert_eq!(a.param_set("SYSID_ENFORCE", 2.0).await, 1.0);
+
+    // B's GUIDED, arm and attempt to lift enforcement are ignored: no ACK, no change.
+    b.send(&MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        command: MavCmd::MAV_CMD_DO_SET_MODE,
+        param1: 1.0,
+        param2: 4.0,
+        target_system: 1,
+        target_component: 1,
+        ..Default::default()
+    }));
+    b.send(&arm_command(true));
+    b.send(&MavMessage::PARAM_SET(PARAM_SET_DATA {
+        param_value: 0.0,
+        target_system: 1,
+        target_component: 1,
+        param_id: "SYSID_ENFORCE".into(),
+        param_type: MavParamType::MAV_PARAM_TYPE_INT8,
+    }));
+    // B still reads and gets the telemetry. Its read is answered after its earlier messages
+    // were handled (one socket, in order), so what either station hears from here on is newer.
+    assert_eq!(
+        b.param_read("SYSID_ENFORCE").await,
+        1.0,
+        "B's PARAM_SET ignored"
+    );
+    assert_eq!(a.param_read("SYSID_MYGCS").await, f32::from(A));
+    let mut positions = 0;
+    b.wait_for(Duration::from_secs(5), "B's telemetry", |m| match m {
+        MavMessage::COMMAND_ACK(ack) => panic!("B got an ACK: {ack:?}"),
+        MavMessage::LOCAL_POSITION_NED(_) => {
+            positions += 1;
+            (positions >= 5).then_some(())
+        }
+        _ => None,
+    })
+    .await;
+    let hb = b.wait_heartbeat().await;
+    assert!(!hb
+        .base_mode
+        .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
+    assert_eq!(hb.custom_mode, 19, "still MANUAL");
+    assert_eq!(armed_over(&mut a, 2).await, [false, false]);
+
+    // A flies; B's target and disarm change nothing.
+    a.arm_guided().await;
+    a.target(
+        MavFrame::MAV_FRAME_LOCAL_NED,
+        POS_ONLY_WITH_YAW,
+        [1.0, -1.0, 0.3],
+        0.2,
+    );
+    a.wait_text("Target accepted", Duration::from_secs(5)).await;
+    b.send(&local_target([-2.0, 2.0, 1.0], 0.0));
+    b.send(&arm_command(false));
+    assert_eq!(b.param_read("SYSID_ENFORCE").await, 1.0);
+    assert_eq!(a.param_read("SYSID_ENFORCE").await, 1.0);
+    assert_eq!(armed_over(&mut a, 2).await, [true, true]);
+    for _ in 0..3 {
+        let echo = a.echoed_target().await;
+        assert_eq!((echo.x, echo.y, echo.z, echo.yaw), (1.0, -1.0, 0.3, 0.2));
+    }
+    let hb = b.wait_heartbeat().await;
+    assert!(hb
+        .base_mode
+        .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
+    a.wait_position([1.0, -1.0, 0.3], 0.05, Duration::from_secs(60))
+        .await;
+    drop(sim);
 }

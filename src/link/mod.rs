@@ -13,7 +13,7 @@ pub mod tlog;
 mod udp;
 
 pub use codec::{Decoded, Encoder, FrameDecoder};
-pub use security::{Security, SecurityConfig, SecurityCounters, SigningKey};
+pub use security::{AllowList, Security, SecurityConfig, SecurityCounters, SigningKey};
 
 use mavlink::dialects::common::MavMessage;
 use mavlink::MavHeader;

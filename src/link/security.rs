@@ -28,14 +28,18 @@
 //! - every frame sent on the link is signed ([`Security::outgoing`]); a frame that cannot be
 //!   signed (not exactly one MAVLink 2 frame) is dropped rather than sent unsigned.
 //!
-//! With an allow-list, state-changing messages from other system ids are dropped and counted
-//! ([`SecurityCounters::not_allowed`]); read-only ones still pass.
+//! With an allow-list ([`AllowList`]), state-changing messages from other system ids are
+//! dropped and counted ([`SecurityCounters::not_allowed`]); read-only ones still pass. The list
+//! is read at every message, so whoever publishes it (the vehicle, from SYSID_MYGCS and
+//! SYSID_ENFORCE) changes it on the running link.
 //!
 //! SETUP_SIGNING (addressed to our system id) is consumed here and never reaches the vehicle.
 //! While signing is off it is accepted from an allowed ground station and turns signing on (as
 //! ArduPilot does); while signing is on only a validly signed one changes the key, and an
-//! all-zero key turns signing off. A key from SETUP_SIGNING lives in memory only: a restarted
-//! bridge comes back with the key from its file, or unsigned.
+//! all-zero key turns signing off. With a key file ([`SecurityConfig::key_file`]) the new key is
+//! written there (atomically, mode 0600) and an all-zero key removes the file, so a restarted
+//! bridge comes back signing with the key it was last given, as ArduPilot does; without one the
+//! key lives in memory only.
 //!
 //! Refusals are silent on the wire (no COMMAND_ACK: an answer to every spoofed packet would be
 //! an amplifier) and logged at most once a second. The key is never logged, printed by `Debug`
@@ -51,6 +55,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::{Duration, Instant, SystemTime};
+use tokio::sync::watch;
 
 /// Length of a MAVLink 2 signing key (bytes).
 pub const KEY_LEN: usize = 32;
@@ -78,12 +83,35 @@ impl fmt::Debug for SigningKey {
 
 impl Drop for SigningKey {
     fn drop(&mut self) {
-        for b in self.0.iter_mut() {
-            // SAFETY: `b` is a valid, aligned, exclusive reference into our own array; the
-            // volatile write only keeps the compiler from eliding the zeroing.
-            unsafe { std::ptr::write_volatile(b, 0) };
-        }
+        zero(&mut self.0);
     }
+}
+
+/// Zeroes key material in a way the compiler does not elide.
+fn zero(bytes: &mut [u8]) {
+    for b in bytes.iter_mut() {
+        // SAFETY: `b` is a valid, aligned, exclusive reference into the slice; the volatile
+        // write only keeps the compiler from eliding the zeroing.
+        unsafe { std::ptr::write_volatile(b, 0) };
+    }
+}
+
+const HEX: &[u8; 16] = b"0123456789abcdef";
+
+/// Where the key of a bridge run on `params_file` is kept when no `--signing-key` file is
+/// given: beside it, `NAME.signing.key` for `NAME.toml`.
+pub fn default_key_file(params_file: &Path) -> PathBuf {
+    params_file.with_extension("signing.key")
+}
+
+/// The ground-station system ids a link lets change state (`None`: any), as published by
+/// whoever decides them (the vehicle, from SYSID_MYGCS and SYSID_ENFORCE or `--allow-gcs`).
+/// A receiver whose sender is gone keeps the last value.
+pub type AllowList = watch::Receiver<Option<BTreeSet<u8>>>;
+
+/// An allow-list that never changes.
+pub fn fixed_allow_list(ids: Option<BTreeSet<u8>>) -> AllowList {
+    watch::channel(ids).1
 }
 
 /// Why key material could not be read.
@@ -151,6 +179,60 @@ impl SigningKey {
         Ok(key)
     }
 
+    /// Reads a key file if there is one (`None` when `path` does not exist); see
+    /// [`SigningKey::from_file`].
+    pub fn from_file_if_exists(path: &Path) -> Result<Option<Self>, KeyError> {
+        match Self::from_file(path) {
+            Err(KeyError::Io { source, .. }) if source.kind() == std::io::ErrorKind::NotFound => {
+                Ok(None)
+            }
+            other => other.map(Some),
+        }
+    }
+
+    /// Writes the key as 64 hex digits into `path`, atomically: a temporary file beside it,
+    /// created with mode 0600 and synced, is renamed over it.
+    pub fn save(&self, path: &Path) -> std::io::Result<()> {
+        use std::io::Write;
+        let dir = path
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        let name = path.file_name().ok_or_else(|| {
+            std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file name")
+        })?;
+        let tmp = dir.join(format!(
+            ".{}.tmp{}",
+            name.to_string_lossy(),
+            std::process::id()
+        ));
+        let _ = std::fs::remove_file(&tmp); // left over by a write that died
+        let mut options = std::fs::OpenOptions::new();
+        options.write(true).create_new(true);
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::OpenOptionsExt;
+            options.mode(0o600);
+        }
+        let mut file = options.open(&tmp)?;
+        let mut text = [b'\n'; 2 * KEY_LEN + 1];
+        for (pair, b) in text.chunks_exact_mut(2).zip(self.0.iter()) {
+            pair[0] = HEX[usize::from(b >> 4)];
+            pair[1] = HEX[usize::from(b & 0xF)];
+        }
+        let written = file.write_all(&text).and_then(|()| file.sync_all());
+        zero(&mut text);
+        if let Err(e) = written.and_then(|()| std::fs::rename(&tmp, path)) {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(e);
+        }
+        // The rename itself survives a power cut only once the directory is synced.
+        if let Ok(d) = std::fs::File::open(dir) {
+            let _ = d.sync_all();
+        }
+        Ok(())
+    }
+
     /// Reads a key file (see [`SigningKey::parse`]). Warns, without the key, when the file can
     /// be read by group or others.
     pub fn from_file(path: &Path) -> Result<Self, KeyError> {
@@ -210,25 +292,29 @@ fn hex_digit(c: u8) -> Option<u8> {
 pub struct SecurityConfig {
     /// Signing key in force from the start (None: signing off until SETUP_SIGNING).
     pub key: Option<SigningKey>,
-    /// Ground-station system ids allowed to change state (None: any).
-    pub allowed_gcs: Option<BTreeSet<u8>>,
+    /// Ground-station system ids allowed to change state, read at every message.
+    pub allowed_gcs: AllowList,
     /// Whether SETUP_SIGNING is obeyed at all.
     pub accept_setup_signing: bool,
     /// Our system id: SETUP_SIGNING must be addressed to it.
     pub system_id: u8,
     /// The link id written into our signatures.
     pub link_id: u8,
+    /// Where a key from SETUP_SIGNING is kept (see [`SigningKey::save`]); an all-zero key
+    /// removes the file. `None`: the key lives in memory only.
+    pub key_file: Option<PathBuf>,
 }
 
 impl Default for SecurityConfig {
-    /// Signing off, no allow-list, SETUP_SIGNING obeyed, system 1, link 0.
+    /// Signing off, no allow-list, SETUP_SIGNING obeyed, system 1, link 0, no key file.
     fn default() -> Self {
         Self {
             key: None,
-            allowed_gcs: None,
+            allowed_gcs: fixed_allow_list(None),
             accept_setup_signing: true,
             system_id: 1,
             link_id: 0,
+            key_file: None,
         }
     }
 }
@@ -339,10 +425,11 @@ struct State {
 
 /// The security layer of one link, shared by its sending and receiving halves.
 pub struct Security {
-    allowed_gcs: Option<BTreeSet<u8>>,
+    allowed_gcs: AllowList,
     accept_setup_signing: bool,
     system_id: u8,
     link_id: u8,
+    key_file: Option<PathBuf>,
     state: Mutex<State>,
 }
 
@@ -350,7 +437,7 @@ impl fmt::Debug for Security {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("Security")
             .field("signing", &self.is_signing())
-            .field("allowed_gcs", &self.allowed_gcs)
+            .field("allowed_gcs", &*self.allowed_gcs.borrow())
             .finish_non_exhaustive()
     }
 }
@@ -363,6 +450,7 @@ impl Security {
             accept_setup_signing: config.accept_setup_signing,
             system_id: config.system_id,
             link_id: config.link_id,
+            key_file: config.key_file,
             state: Mutex::new(State {
                 key: config.key.filter(|k| !k.is_zero()),
                 timestamp: now_timestamp(),
@@ -392,16 +480,33 @@ impl Security {
 
     /// Whether `system_id` may change state (always, without an allow-list).
     pub fn is_allowed(&self, system_id: u32) -> bool {
-        match &self.allowed_gcs {
+        match &*self.allowed_gcs.borrow() {
             None => true,
             Some(set) => u8::try_from(system_id).is_ok_and(|s| set.contains(&s)),
         }
     }
 
-    /// Decides about one inbound message (and obeys SETUP_SIGNING).
+    /// Decides about one inbound message (and obeys SETUP_SIGNING, writing the key file if
+    /// there is one: a small synchronous write, as rare as SETUP_SIGNING).
     pub fn admit(&self, inbound: &Inbound) -> Verdict {
-        let mut st = self.lock();
-        let verdict = self.judge(&mut st, inbound);
+        let (verdict, new_key) = {
+            let mut st = self.lock();
+            let verdict = self.record(&mut st, inbound);
+            // Only an obeyed SETUP_SIGNING is consumed: the key (or None) it left in force.
+            (
+                verdict,
+                (verdict == Verdict::Consumed).then(|| st.key.clone()),
+            )
+        };
+        if let (Some(key), Some(path)) = (new_key, &self.key_file) {
+            persist(path, key.as_ref());
+        }
+        verdict
+    }
+
+    /// Judges `inbound` and counts (and rate-limits the logging of) the verdict.
+    fn record(&self, st: &mut State, inbound: &Inbound) -> Verdict {
+        let verdict = self.judge(st, inbound);
         match verdict {
             Verdict::Admit => st.counters.admitted += 1,
             Verdict::Consumed => {}
@@ -502,6 +607,28 @@ impl Security {
                 None
             }
         }
+    }
+}
+
+/// Writes the key SETUP_SIGNING left in force into `path`, or removes the file when it turned
+/// signing off. A failure is logged: the change still holds until the bridge restarts.
+fn persist(path: &Path, key: Option<&SigningKey>) {
+    let file = path.display();
+    let result = match key {
+        Some(key) => key.save(path),
+        None => match std::fs::remove_file(path) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+            other => other,
+        },
+    };
+    match (result, key.is_some()) {
+        (Ok(()), true) => tracing::info!(file = %file, "signing key saved"),
+        (Ok(()), false) => tracing::info!(file = %file, "signing key file removed"),
+        (Err(e), _) => tracing::error!(
+            file = %file,
+            cause = %e,
+            "signing key file not updated: the change holds only until a restart"
+        ),
     }
 }
 
@@ -779,9 +906,115 @@ mod tests {
     }
 
     #[test]
+    fn setup_signing_writes_the_key_file_and_signing_off_removes_it() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = std::env::temp_dir().join(format!("rovbridge-keyfile-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("vehicle.signing.key");
+        let _ = std::fs::remove_file(&path);
+        assert!(SigningKey::from_file_if_exists(&path).unwrap().is_none());
+        let sec = Security::new(SecurityConfig {
+            key_file: Some(path.clone()),
+            ..Default::default()
+        });
+        let setup = |key| {
+            MavMessage::SETUP_SIGNING(SETUP_SIGNING_DATA {
+                initial_timestamp: 0,
+                target_system: 1,
+                target_component: 1,
+                secret_key: key,
+            })
+        };
+        let mut plain = Encoder::new(255, 190);
+        assert_eq!(
+            sec.admit(&inbound(&plain.encode(&setup(KEY)))),
+            Verdict::Consumed
+        );
+        let meta = std::fs::metadata(&path).unwrap();
+        assert_eq!(meta.permissions().mode() & 0o777, 0o600);
+        let saved = SigningKey::from_file_if_exists(&path).unwrap().unwrap();
+        assert_eq!(saved.expose(), &KEY);
+        // A refused SETUP_SIGNING (unsigned while signing is on) leaves the file alone.
+        assert_eq!(
+            sec.admit(&inbound(&plain.encode(&setup([9; 32])))),
+            Verdict::Refused(Refusal::Unsigned)
+        );
+        assert_eq!(SigningKey::from_file(&path).unwrap().expose(), &KEY);
+        // A signed new key replaces it; a signed zero key removes the file.
+        let mut signed = signed_encoder(KEY);
+        assert_eq!(
+            sec.admit(&inbound(&signed.encode(&setup([5; 32])))),
+            Verdict::Consumed
+        );
+        assert_eq!(SigningKey::from_file(&path).unwrap().expose(), &[5; 32]);
+        let mut signed = signed_encoder([5; 32]);
+        assert_eq!(
+            sec.admit(&inbound(&signed.encode(&setup([0; 32])))),
+            Verdict::Consumed
+        );
+        assert!(!path.exists());
+        // No temporary file is left behind.
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn an_unwritable_key_file_keeps_the_key_in_memory() {
+        let sec = Security::new(SecurityConfig {
+            key_file: Some("/nonexistent-dir/rovbridge/signing.key".into()),
+            ..Default::default()
+        });
+        let setup = MavMessage::SETUP_SIGNING(SETUP_SIGNING_DATA {
+            initial_timestamp: 0,
+            target_system: 1,
+            target_component: 1,
+            secret_key: KEY,
+        });
+        let mut plain = Encoder::new(255, 190);
+        assert_eq!(
+            sec.admit(&inbound(&plain.encode(&setup))),
+            Verdict::Consumed
+        );
+        assert!(sec.is_signing());
+    }
+
+    #[test]
+    fn the_default_key_file_sits_beside_the_params_file() {
+        assert_eq!(
+            default_key_file(Path::new("params/bluerov2.toml")),
+            Path::new("params/bluerov2.signing.key")
+        );
+    }
+
+    #[test]
+    fn a_published_allow_list_takes_effect_at_the_next_message() {
+        let (publish, allowed_gcs) = watch::channel(None);
+        let sec = Security::new(SecurityConfig {
+            allowed_gcs,
+            ..Default::default()
+        });
+        let mut other = Encoder::new(42, 190);
+        assert_eq!(sec.admit(&inbound(&other.encode(&arm()))), Verdict::Admit);
+        publish.send_replace(Some([255u8].into_iter().collect()));
+        assert_eq!(
+            sec.admit(&inbound(&other.encode(&arm()))),
+            Verdict::Refused(Refusal::NotAllowed)
+        );
+        publish.send_replace(Some([255u8, 42].into_iter().collect()));
+        assert_eq!(sec.admit(&inbound(&other.encode(&arm()))), Verdict::Admit);
+        // The publisher gone, the last list stays in force.
+        publish.send_replace(Some([255u8].into_iter().collect()));
+        drop(publish);
+        assert_eq!(
+            sec.admit(&inbound(&other.encode(&arm()))),
+            Verdict::Refused(Refusal::NotAllowed)
+        );
+    }
+
+    #[test]
     fn allow_list_drops_changes_from_others_but_not_reads() {
         let sec = Security::new(SecurityConfig {
-            allowed_gcs: Some([255u8].into_iter().collect()),
+            allowed_gcs: fixed_allow_list(Some([255u8].into_iter().collect())),
             ..Default::default()
         });
         let mut other = Encoder::new(42, 190);

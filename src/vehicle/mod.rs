@@ -42,8 +42,10 @@ use crate::params::{FailsafeAction, Params};
 use mavlink::dialects::common::*;
 use mavlink::MavHeader;
 use nalgebra::Vector3;
+use std::collections::BTreeSet;
 use std::time::Duration;
 use telemetry::Scheduler;
+use tokio::sync::watch;
 
 /// Our system id towards the ground station.
 pub const SYSTEM_ID: u8 = 1;
@@ -168,6 +170,10 @@ pub struct Vehicle {
     next_request: u64,
     pending_set: Option<parameters::PendingSet>,
     pending_save: Option<parameters::PendingSave>,
+    /// The ground stations allowed to change state, published to the links' security layers.
+    allowed_gcs: watch::Sender<Option<BTreeSet<u8>>>,
+    /// `--allow-gcs`: in force instead of SYSID_MYGCS / SYSID_ENFORCE while set.
+    allowed_gcs_override: Option<BTreeSet<u8>>,
 }
 
 impl Vehicle {
@@ -208,10 +214,61 @@ impl Vehicle {
             next_request: 0,
             pending_set: None,
             pending_save: None,
+            allowed_gcs: watch::Sender::new(params.security.allowed_gcs()),
+            allowed_gcs_override: None,
             params,
         };
+        if !v.params.security.enforce && !v.params.security.allow_gcs.is_empty() {
+            tracing::warn!(
+                allow_gcs = ?v.params.security.allow_gcs,
+                "[security] allow_gcs is not in force while enforce is false (SYSID_ENFORCE 0)"
+            );
+        }
         v.apply_stream_rates();
         Ok(v)
+    }
+
+    /// The ground-station allow-list in force, for [`SecurityConfig::allowed_gcs`]: it follows
+    /// SYSID_MYGCS and SYSID_ENFORCE (or the override) as they change.
+    ///
+    /// [`SecurityConfig::allowed_gcs`]: crate::link::SecurityConfig::allowed_gcs
+    pub fn allowed_gcs(&self) -> crate::link::AllowList {
+        self.allowed_gcs.subscribe()
+    }
+
+    /// Puts a fixed allow-list (`--allow-gcs`) in force instead of SYSID_MYGCS and
+    /// SYSID_ENFORCE, which can still be set and saved but take effect only without it.
+    /// `None` goes back to the parameters.
+    pub fn override_allowed_gcs(&mut self, ids: Option<BTreeSet<u8>>) {
+        self.allowed_gcs_override = ids;
+        self.publish_allowed_gcs();
+    }
+
+    /// Publishes the allow-list in force; says so when it changed.
+    fn publish_allowed_gcs(&mut self) {
+        let now = self
+            .allowed_gcs_override
+            .clone()
+            .or_else(|| self.params.security.allowed_gcs());
+        let changed = self.allowed_gcs.send_if_modified(|old| {
+            let changed = *old != now;
+            *old = now.clone();
+            changed
+        });
+        if changed {
+            // A station that may no longer command no longer keeps the GCS failsafe quiet:
+            // the failsafe waits for an allowed one's heartbeat, as after a start.
+            if let (Some((sysid, _)), Some(ids)) = (self.gcs_heartbeat, &now) {
+                if !ids.contains(&sysid) {
+                    self.gcs_heartbeat = None;
+                }
+            }
+            let text = match &now {
+                None => "GCS allow-list off: any system may command".to_string(),
+                Some(ids) => format!("GCS allow-list: only systems {ids:?} may command"),
+            };
+            self.say(MavSeverity::MAV_SEVERITY_NOTICE, &text);
+        }
     }
 
     /// Tells the vehicle the Unix time at its clock's zero (for SYSTEM_TIME).
@@ -375,10 +432,17 @@ impl Vehicle {
         self.now = self.now.max(now);
         match msg {
             MavMessage::HEARTBEAT(h) if h.mavtype == MavType::MAV_TYPE_GCS => {
-                // Only the ground station seen first counts for the GCS failsafe: another
-                // system's heartbeats (a companion, a second station) must not keep it quiet.
-                let sysid = header.system_id as u8;
-                if self.gcs_heartbeat.is_none_or(|(first, _)| first == sysid) {
+                // With an allow-list, the allowed ground stations' heartbeats count for the GCS
+                // failsafe; without one, only the ground station seen first. Another system's
+                // heartbeats (a companion, a stranger) must not keep it quiet.
+                let Ok(sysid) = u8::try_from(header.system_id) else {
+                    return;
+                };
+                let counts = match &*self.allowed_gcs.borrow() {
+                    Some(allowed) => allowed.contains(&sysid),
+                    None => self.gcs_heartbeat.is_none_or(|(first, _)| first == sysid),
+                };
+                if counts {
                     self.gcs_heartbeat = Some((sysid, self.now));
                 }
             }

@@ -161,7 +161,8 @@ impl Vehicle {
         self.send(Dest::Gcs, v);
     }
 
-    /// Puts validated parameters in force: gains and saturation, delay bounds, stream rates.
+    /// Puts validated parameters in force: gains and saturation, delay bounds, stream rates, the
+    /// ground-station allow-list.
     fn apply_params(&mut self, new: Params) {
         if new.control != self.params.control {
             match VehicleModel::new(&new) {
@@ -177,9 +178,19 @@ impl Vehicle {
             self.delay = DelayMonitor::new(new.delay, 1.0);
         }
         let streams_changed = new.streams != self.params.streams;
+        let security_changed = new.security != self.params.security;
         self.params = new;
         if streams_changed {
             self.apply_stream_rates();
+        }
+        if security_changed {
+            if self.allowed_gcs_override.is_some() {
+                self.say(
+                    MavSeverity::MAV_SEVERITY_NOTICE,
+                    "SYSID_MYGCS/SYSID_ENFORCE set; --allow-gcs stays in force until restart",
+                );
+            }
+            self.publish_allowed_gcs();
         }
     }
 

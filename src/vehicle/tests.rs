@@ -317,6 +317,57 @@ fn param_set_uncertified_applies_at_once_and_bad_values_echo_the_old() {
 }
 
 #[test]
+fn sysid_params_change_the_published_allow_list_and_bad_values_echo_the_old() {
+    let mut r = Rig::new();
+    let allowed = r.v.allowed_gcs();
+    assert_eq!(*allowed.borrow(), None, "SYSID_ENFORCE 0: any system");
+    let out = r.param_set("SYSID_MYGCS", 42.0);
+    assert_eq!(values(&out)[0].param_value, 42.0);
+    assert_eq!(
+        values(&out)[0].param_type,
+        MavParamType::MAV_PARAM_TYPE_INT16
+    );
+    assert_eq!(*allowed.borrow(), None, "not enforced yet");
+    let out = r.param_set("SYSID_ENFORCE", 1.0);
+    assert_eq!(values(&out)[0].param_value, 1.0);
+    assert_eq!(*allowed.borrow(), Some([42].into_iter().collect()));
+    assert!(texts(&out).contains("only systems {42}"), "{}", texts(&out));
+    assert!(r.v.take_requests().is_empty(), "no certificate needed");
+    // Out of range: refused, the value in force echoed, the list unchanged.
+    for (name, bad, old) in [
+        ("SYSID_MYGCS", 0.0, 42.0),
+        ("SYSID_MYGCS", 256.0, 42.0),
+        ("SYSID_MYGCS", 7.5, 42.0),
+        ("SYSID_ENFORCE", 2.0, 1.0),
+        ("SYSID_ENFORCE", -1.0, 1.0),
+    ] {
+        let out = r.param_set(name, bad);
+        assert_eq!(values(&out)[0].param_value, old, "{name} = {bad}");
+        assert!(texts(&out).contains("refused"), "{}", texts(&out));
+    }
+    assert_eq!(*allowed.borrow(), Some([42].into_iter().collect()));
+    let out = r.param_set("SYSID_ENFORCE", 0.0);
+    assert_eq!(values(&out)[0].param_value, 0.0);
+    assert_eq!(*allowed.borrow(), None);
+    assert!(texts(&out).contains("allow-list off"), "{}", texts(&out));
+}
+
+#[test]
+fn allow_gcs_override_stays_in_force_while_sysid_params_change() {
+    let mut r = Rig::new();
+    let allowed = r.v.allowed_gcs();
+    r.v.override_allowed_gcs(Some([255, 254].into_iter().collect()));
+    assert_eq!(*allowed.borrow(), Some([255, 254].into_iter().collect()));
+    r.param_set("SYSID_MYGCS", 9.0);
+    let out = r.param_set("SYSID_ENFORCE", 1.0);
+    assert_eq!(values(&out)[0].param_value, 1.0, "set, to be saved");
+    assert!(texts(&out).contains("--allow-gcs stays"), "{}", texts(&out));
+    assert_eq!(*allowed.borrow(), Some([255, 254].into_iter().collect()));
+    r.v.override_allowed_gcs(None);
+    assert_eq!(*allowed.borrow(), Some([9].into_iter().collect()));
+}
+
+#[test]
 fn param_set_on_the_controller_waits_for_its_certificate() {
     let mut r = Rig::new();
     let out = r.param_set("PD_KP_X", 55.0);
