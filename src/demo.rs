@@ -45,7 +45,9 @@ pub async fn fly(
 ) -> anyhow::Result<()> {
     let mut enc = Encoder::new(255, 190);
     let deadline = Instant::now() + timeout;
-    let mut send = |link: &Link, m: MavMessage| link.tx.send_frame(&enc.encode(&m));
+    let mut send = |link: &Link, m: MavMessage| {
+        link.tx.send_frame(&enc.encode(&m));
+    };
     // 1. A healthy vehicle with a position, whose link delay and its rate are measured (the
     //    certificate cannot decide a target before).
     let (mut healthy, mut positioned, mut measured) = (false, false, false);

@@ -124,12 +124,14 @@ pub async fn run_with(
             match dest {
                 Dest::Gcs => {
                     let frame = enc_gcs.encode(&msg);
-                    if let Some(log) = tlog {
-                        log.record(&frame);
+                    // Logged as it went on the wire: after signing.
+                    if let (Some(log), Some(wire)) = (tlog, gcs.tx.send_frame(&frame)) {
+                        log.record(&wire);
                     }
-                    gcs.tx.send_frame(&frame)
                 }
-                Dest::Plant => plant.tx.send_frame(&enc_plant.encode(&msg)),
+                Dest::Plant => {
+                    plant.tx.send_frame(&enc_plant.encode(&msg));
+                }
             }
         }
         for req in vehicle.take_requests() {

@@ -120,11 +120,17 @@ fn assert_key_not_in(log: &Path, key: &[u8]) {
 async fn with_signing_on_unsigned_target_unsigned_arm_and_replay_are_refused() {
     let key = key_file("refused");
     let log = key.with_file_name("bridge.log");
+    let tlog = key.with_file_name("link.tlog");
     let mut gcs = signing_gcs(KEY).await;
     let sim = start_logged(
         &default_params(),
         &gcs.addr(),
-        &["--signing-key", key.to_str().unwrap()],
+        &[
+            "--signing-key",
+            key.to_str().unwrap(),
+            "--tlog",
+            tlog.to_str().unwrap(),
+        ],
         &log,
     )
     .await;
@@ -204,6 +210,36 @@ async fn with_signing_on_unsigned_target_unsigned_arm_and_replay_are_refused() {
     assert!(c.admitted_signed > 10, "{c:?}");
     sim.stop().await;
     assert_key_not_in(&log, &KEY);
+
+    // The tlog holds the frames as they went on the wire: every one signed (the refused
+    // unsigned ones were never admitted), the bridge's with valid signatures.
+    let bytes = std::fs::read(&tlog).unwrap();
+    let frames = rovbridge::link::FrameDecoder::default().decode_all(&bytes);
+    let check = Security::new(SecurityConfig {
+        key: Some(SigningKey::from_bytes(KEY)),
+        ..SecurityConfig::default()
+    });
+    let mut ours = 0;
+    for f in &frames {
+        assert!(
+            f.signed,
+            "unsigned frame in the tlog: {:?}",
+            f.inbound.header
+        );
+        if f.inbound.header.system_id == 1 {
+            assert_eq!(
+                check.admit(&f.inbound),
+                rovbridge::link::security::Verdict::Admit,
+                "a valid signature"
+            );
+            ours += 1;
+        }
+    }
+    assert!(
+        ours > 100 && frames.len() > ours,
+        "{ours} of {}",
+        frames.len()
+    );
 }
 
 #[tokio::test]

@@ -17,6 +17,7 @@ pub use security::{AllowList, Security, SecurityConfig, SecurityCounters, Signin
 
 use mavlink::dialects::common::MavMessage;
 use mavlink::MavHeader;
+use std::borrow::Cow;
 use std::fmt;
 use std::net::SocketAddr;
 use std::str::FromStr;
@@ -187,33 +188,31 @@ pub struct Link {
 }
 
 impl LinkTx {
-    /// Sends already-encoded frame bytes. Errors are counted, not returned: a link that cannot
-    /// send right now (no peer yet, full buffer) must not stop the vehicle. With signing on,
-    /// the frame is signed here; bytes that are not one MAVLink 2 frame are then dropped (and
-    /// counted) rather than sent unsigned.
-    pub fn send_frame(&self, bytes: &[u8]) {
-        let signed;
+    /// Sends already-encoded frame bytes and returns the bytes handed to the socket or device
+    /// (signed when signing is on), for a tlog of what went on the wire. Errors are counted,
+    /// not returned: a link that cannot send right now (no peer yet, full buffer) must not stop
+    /// the vehicle. With signing on, bytes that are not one MAVLink 2 frame are dropped (and
+    /// counted, `None`) rather than sent unsigned.
+    pub fn send_frame<'a>(&self, bytes: &'a [u8]) -> Option<Cow<'a, [u8]>> {
         let bytes = match &self.security {
-            None => bytes,
+            None => Cow::Borrowed(bytes),
             Some(sec) => match sec.outgoing(bytes) {
-                Some(b) => {
-                    signed = b;
-                    &signed[..]
-                }
+                Some(b) => b,
                 None => {
                     LinkStats::add(&self.stats.send_errors, 1);
-                    return;
+                    return None;
                 }
             },
         };
         let result = match &self.inner {
-            TxKind::Udp(u) => u.send(bytes),
-            TxKind::Serial(s) => s.send(bytes),
+            TxKind::Udp(u) => u.send(&bytes),
+            TxKind::Serial(s) => s.send(&bytes),
         };
         match result {
             Ok(()) => LinkStats::add(&self.stats.sent, 1),
             Err(_) => LinkStats::add(&self.stats.send_errors, 1),
         }
+        Some(bytes)
     }
 }
 
