@@ -50,6 +50,10 @@ struct CommonArgs {
     /// Record the ground-station link to this file in pymavlink's tlog format.
     #[arg(long, value_name = "FILE")]
     tlog: Option<PathBuf>,
+    /// At shutdown, write every control step's latency (state datagram's kernel arrival to its
+    /// command sent, and received to sent, in ns) to this file, one step a line.
+    #[arg(long = "step-log", value_name = "FILE")]
+    step_log: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -244,6 +248,7 @@ fn services(a: &CommonArgs) -> anyhow::Result<rovbridge::runner::Services> {
             .with_context(|| format!("creating tlog {}", path.display()))?;
         s.tlog = Some(log);
     }
+    s.step_log = a.step_log.clone();
     Ok(s)
 }
 

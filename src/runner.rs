@@ -15,6 +15,7 @@ use crate::vehicle::{
     cache_dir, CertificateGate, Completion, Dest, Request, TargetGate, Vehicle, COMPONENT_ID,
     PLANT_COMPONENT_ID, SYSTEM_ID,
 };
+use mavlink::dialects::common::MavMessage;
 use std::future::Future;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -36,6 +37,8 @@ pub struct Services {
     pub params_file: Option<PathBuf>,
     /// Records the ground-station link.
     pub tlog: Option<Tlog>,
+    /// Writes each control step's latency here at shutdown ([`StepLog`]).
+    pub step_log: Option<PathBuf>,
 }
 
 impl Default for Services {
@@ -53,6 +56,7 @@ impl Default for Services {
             }),
             params_file: None,
             tlog: None,
+            step_log: None,
         }
     }
 }
@@ -67,6 +71,7 @@ impl Services {
             }),
             params_file: Some(path.to_path_buf()),
             tlog: None,
+            step_log: None,
         }
     }
 }
@@ -99,13 +104,24 @@ pub async fn run_with(
     tick.set_missed_tick_behavior(MissedTickBehavior::Skip);
     let (done_tx, mut done_rx) = mpsc::unbounded_channel::<Completion>();
     let tlog = services.tlog.as_ref();
+    let mut steps = services.step_log.as_ref().map(|_| {
+        plant.rx.stamp_arrivals();
+        StepLog::default()
+    });
     tokio::pin!(shutdown);
     loop {
+        // When the plant message handled in this iteration arrived (kernel) and was received.
+        let mut from_plant = None;
         tokio::select! {
             biased;
             _ = &mut shutdown => break,
             m = plant.rx.recv() => match m {
-                Ok(m) => vehicle.handle_plant(start.elapsed(), &m.header, &m.message),
+                Ok(m) => {
+                    if steps.is_some() {
+                        from_plant = Some((plant.rx.arrival(), SystemTime::now()));
+                    }
+                    vehicle.handle_plant(start.elapsed(), &m.header, &m.message)
+                }
                 Err(e) => transient(e)?,
             },
             m = gcs.rx.recv() => match m {
@@ -129,7 +145,17 @@ pub async fn run_with(
                     }
                     gcs.tx.send_frame(&frame)
                 }
-                Dest::Plant => plant.tx.send_frame(&enc_plant.encode(&msg)),
+                Dest::Plant => {
+                    plant.tx.send_frame(&enc_plant.encode(&msg));
+                    if let (
+                        Some(log),
+                        Some((arrived, received)),
+                        MavMessage::HIL_ACTUATOR_CONTROLS(_),
+                    ) = (&mut steps, from_plant, &msg)
+                    {
+                        log.record(arrived, received, SystemTime::now());
+                    }
+                }
             }
         }
         for req in vehicle.take_requests() {
@@ -141,7 +167,67 @@ pub async fn run_with(
             tracing::warn!(cause = %e, "tlog not written completely");
         }
     }
+    if let (Some(steps), Some(path)) = (steps, &services.step_log) {
+        if let Err(e) = steps.write(path) {
+            tracing::warn!(cause = %e, path = %path.display(), "step log not written");
+        }
+    }
     Ok(())
+}
+
+/// The latency of each control step: from the state sample's datagram arriving at the plant
+/// socket (the kernel's stamp, so time spent waiting for the loop to get to it counts) to its
+/// command datagram having been handed to the kernel, and the part of it from the loop's
+/// receiving the sample. Kept in memory (at most [`StepLog::MAX`] steps) and written out once, at
+/// shutdown, so that the measuring costs the loop no I/O.
+#[derive(Debug, Default)]
+pub struct StepLog {
+    /// (sent, Unix ns; arrival -> sent; received -> sent, ns); arrival unknown for the first
+    /// datagram.
+    steps: Vec<(u64, Option<u64>, u64)>,
+    /// Steps not kept because the log was full.
+    dropped: u64,
+}
+
+impl StepLog {
+    /// Steps kept: 2^22, about 23 h at 50 Hz (100 MiB at most).
+    pub const MAX: usize = 1 << 22;
+
+    fn record(&mut self, arrived: Option<SystemTime>, received: SystemTime, sent: SystemTime) {
+        if self.steps.len() >= Self::MAX {
+            self.dropped += 1;
+            return;
+        }
+        let ns = |from: SystemTime| {
+            sent.duration_since(from)
+                .map(|d| d.as_nanos().min(u128::from(u64::MAX)) as u64)
+                .unwrap_or(0)
+        };
+        let unix = sent
+            .duration_since(UNIX_EPOCH)
+            .map(|d| d.as_nanos() as u64)
+            .unwrap_or(0);
+        self.steps.push((unix, arrived.map(ns), ns(received)));
+    }
+
+    /// One line per step, `SENT_UNIX_NS ARRIVAL_TO_SENT_NS RECEIVED_TO_SENT_NS` (`-` for an
+    /// unknown arrival), after a `#` header line.
+    fn write(&self, path: &Path) -> std::io::Result<()> {
+        use std::io::Write;
+        let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+        writeln!(
+            w,
+            "# control steps: sent_unix_ns arrival_to_sent_ns received_to_sent_ns; {} not kept",
+            self.dropped
+        )?;
+        for (sent, arrived, received) in &self.steps {
+            match arrived {
+                Some(a) => writeln!(w, "{sent} {a} {received}")?,
+                None => writeln!(w, "{sent} - {received}")?,
+            }
+        }
+        w.flush()
+    }
 }
 
 /// Runs one request on the blocking pool; its completion goes to `done`.

@@ -240,6 +240,26 @@ impl LinkRx {
     }
 }
 
+impl LinkRx {
+    /// From now on, asks the kernel when each UDP datagram arrived (one more system call a
+    /// datagram; serial links have no such stamp). See [`LinkRx::arrival`].
+    pub fn stamp_arrivals(&mut self) {
+        if let RxKind::Udp(u) = &mut self.inner {
+            u.stamp_arrivals = true;
+        }
+    }
+
+    /// When the datagram that carried the message [`LinkRx::recv`] returned last arrived at the
+    /// socket (kernel clock, i.e. before any wait for the task to run), if
+    /// [`LinkRx::stamp_arrivals`] is on and the kernel gave a stamp.
+    pub fn arrival(&self) -> Option<std::time::SystemTime> {
+        match &self.inner {
+            RxKind::Udp(u) => u.arrival,
+            RxKind::Serial(_) => None,
+        }
+    }
+}
+
 impl Link {
     /// Opens a link from its address.
     pub async fn open(addr: &LinkAddr) -> Result<Self, LinkError> {

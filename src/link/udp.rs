@@ -4,7 +4,7 @@ use super::{FrameDecoder, Inbound, Link, LinkError, LinkRx, LinkStats, LinkTx, R
 use std::collections::VecDeque;
 use std::net::SocketAddr;
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use tokio::net::UdpSocket;
 
 /// How long a peer that spoke to a `udpin` link keeps getting our traffic after it went quiet.
@@ -73,6 +73,10 @@ pub(crate) struct UdpRx {
     stats: Arc<LinkStats>,
     name: String,
     buf: Vec<u8>,
+    /// Whether to ask the kernel when each datagram arrived ([`LinkRx::stamp_arrivals`]).
+    pub(crate) stamp_arrivals: bool,
+    /// When the datagram the queued messages came from arrived (kernel clock), if asked for.
+    pub(crate) arrival: Option<SystemTime>,
 }
 
 impl UdpRx {
@@ -95,6 +99,9 @@ impl UdpRx {
                 }
             };
             self.note_peer(from);
+            if self.stamp_arrivals {
+                self.arrival = kernel_arrival(&self.socket);
+            }
             let before = (self.decoder.bytes_dropped, self.decoder.parse_errors);
             let frames = self.decoder.decode_all(&self.buf[..n]);
             LinkStats::add(
@@ -118,6 +125,33 @@ impl UdpRx {
             peers.remove(0);
         }
     }
+}
+
+/// When the kernel received the last datagram read from `socket` (`SIOCGSTAMPNS`, the
+/// realtime clock); `None` where that is not available. The first call only turns the kernel's
+/// stamping on, so the first datagram has no stamp.
+#[cfg(target_os = "linux")]
+fn kernel_arrival(socket: &UdpSocket) -> Option<SystemTime> {
+    use std::os::fd::AsRawFd;
+    /// `SIOCGSTAMPNS` (`SIOCGSTAMPNS_OLD` in linux/sockios.h), a `struct timespec` with the
+    /// native `time_t`.
+    const SIOCGSTAMPNS: libc::c_ulong = 0x8907;
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: the descriptor is a live UDP socket owned by `socket`, and the ioctl writes one
+    // `timespec` into `ts`, which outlives the call.
+    let r = unsafe { libc::ioctl(socket.as_raw_fd(), SIOCGSTAMPNS as _, &mut ts) };
+    if r != 0 || ts.tv_sec <= 0 {
+        return None;
+    }
+    Some(UNIX_EPOCH + Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32))
+}
+
+#[cfg(not(target_os = "linux"))]
+fn kernel_arrival(_socket: &UdpSocket) -> Option<SystemTime> {
+    None
 }
 
 pub(super) async fn open_in(addr: SocketAddr) -> Result<Link, LinkError> {
@@ -177,6 +211,8 @@ pub(super) fn from_socket(socket: UdpSocket, fixed: Option<SocketAddr>) -> Link 
         stats: stats.clone(),
         name: format!("udp:{local}"),
         buf: vec![0u8; 65536],
+        stamp_arrivals: false,
+        arrival: None,
     };
     Link {
         tx: LinkTx::new(TxKind::Udp(Arc::new(tx)), stats.clone()),

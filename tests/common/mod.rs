@@ -3,6 +3,7 @@
 
 #![allow(dead_code)]
 
+pub mod flood;
 pub mod lockstep;
 
 use mavlink::dialects::common::*;
@@ -53,21 +54,31 @@ impl Drop for Proc {
     }
 }
 
-/// Starts `bin args...` and waits (10 s at most) for its `... ready ...` line on stdout.
+/// Starts `bin args...` and waits (10 s at most) for its `NAME ready ...` line on stdout.
 pub async fn spawn_ready(bin: &Path, args: &[String]) -> Proc {
+    spawn_ready_with(bin, args, Stdio::inherit()).await
+}
+
+/// [`spawn_ready`] with the child's stderr (its log) sent to `stderr`.
+pub async fn spawn_ready_with(bin: &Path, args: &[String], stderr: Stdio) -> Proc {
     let mut child = Command::new(bin)
         .args(args)
         .current_dir(root())
         .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
+        .stderr(stderr)
         .kill_on_drop(true)
         .spawn()
         .unwrap_or_else(|e| panic!("spawn {}: {e}", bin.display()));
     let stdout = child.stdout.take().unwrap();
     let mut lines = BufReader::new(stdout).lines();
+    // Its own ready line: `rovbridge sim`'s child rov-sitl shares the pipe and says it too.
+    let own = format!(
+        "{} ready ",
+        bin.file_name().unwrap_or_default().to_string_lossy()
+    );
     let ready = tokio::time::timeout(Duration::from_secs(10), async {
         while let Some(line) = lines.next_line().await.unwrap() {
-            if line.contains(" ready ") {
+            if line.starts_with(&own) {
                 return line;
             }
         }
@@ -244,6 +255,38 @@ impl Gcs {
                 ..Default::default()
             },
         ));
+    }
+
+    /// Sends a LOCAL_NED position + yaw target until it is accepted (the gate refuses while the
+    /// delay or its rate is not yet measured); panics on any other refusal or after 20 s.
+    pub async fn target_until_accepted(&mut self, xyz: [f32; 3], yaw: f32) {
+        self.wait_delay_measured().await;
+        let deadline = tokio::time::Instant::now() + Duration::from_secs(20);
+        loop {
+            assert!(
+                tokio::time::Instant::now() < deadline,
+                "target never accepted"
+            );
+            self.target(MavFrame::MAV_FRAME_LOCAL_NED, 0x09F8, xyz, yaw);
+            let text = self
+                .wait_for(Duration::from_secs(5), "target verdict", |m| match m {
+                    MavMessage::STATUSTEXT(s) => {
+                        let t = String::from_utf8_lossy(&s.text[..]).to_string();
+                        (t.contains("Target accepted") || t.contains("Target refused")).then_some(t)
+                    }
+                    _ => None,
+                })
+                .await;
+            if text.contains("accepted") {
+                return;
+            }
+            // STATUSTEXT holds 50 characters: "...: delay rate not measured yet" arrives cut.
+            assert!(
+                text.contains("delay not measured") || text.contains("delay rate no"),
+                "{text}"
+            );
+            tokio::time::sleep(Duration::from_millis(300)).await;
+        }
     }
 
     /// Waits for a STATUSTEXT containing `needle`; returns its text.
