@@ -257,8 +257,9 @@ fn pct(v: &[u64], p: f64) -> f64 {
 
 fn row(name: &str, steps: &[u64], in_loop: &[u64], rest: &str) {
     println!(
-        "| {name} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} / {:.1} | {rest} |",
+        "| {name} | {} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} / {:.1} | {rest} |",
         steps.len(),
+        steps.iter().filter(|&&ns| ns > 1_000_000).count(),
         pct(steps, 0.5),
         pct(steps, 0.99),
         pct(steps, 0.999),
@@ -312,10 +313,10 @@ fn main() {
     );
     println!();
     println!(
-        "| phase | steps | p50 | p99 | p99.9 | max | in-loop p50 / p99 | heartbeats (longest gap) | \
+        "| phase | steps | > 1 ms | p50 | p99 | p99.9 | max | in-loop p50 / p99 | heartbeats (longest gap) | \
          target | flood sent (rate) | bridge log lines | bridge preempted | load |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for p in &phases {
         let target = match p.reached_after {
             Some(t) => format!("reached at {t:.1} s, final {:.3} m", p.final_distance),
@@ -364,8 +365,10 @@ fn main() {
         pct(&qs, 0.99)
     );
     println!(
-        "{}: p99 under flood within {FACTOR}x of quiet (pooled)",
-        if ratio <= FACTOR { "PASS" } else { "FAIL" }
+        "{}: p99 under flood within {FACTOR}x of quiet (pooled); {}: also worst flood phase \
+         against best quiet phase",
+        if ratio <= FACTOR { "PASS" } else { "FAIL" },
+        if worst <= FACTOR { "PASS" } else { "FAIL" }
     );
     println!(
         "{}: target reached in every phase; {}: heartbeat gaps < 1.5 s; {}: flood rate >= 95% \
