@@ -8,6 +8,9 @@ pub fn init_tracing() {
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
         )
         .with_writer(std::io::stderr)
+        // A log line that cannot be written (a full disk, a closed pipe) is lost, not reported
+        // with `eprintln!`, which panics when stderr fails: the log must never stop the vehicle.
+        .log_internal_errors(false)
         .init();
 }
 

@@ -98,6 +98,20 @@ pub enum Completion {
     },
 }
 
+/// At most this many status texts a second also go to the log. Every text still goes to the
+/// ground station; but a ground station that floods the vehicle with refused targets or
+/// commands must not turn into unbounded log writes from the control loop's thread (a slow or
+/// full log device would then hold up the control step).
+pub const LOGGED_TEXTS_PER_SEC: u32 = 20;
+
+/// The log's share of status texts in the current second.
+#[derive(Debug, Default)]
+struct TextLog {
+    since: Duration,
+    logged: u32,
+    skipped: u64,
+}
+
 /// Counters shown to the ground station and to tests.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Counters {
@@ -156,6 +170,7 @@ pub struct Vehicle {
     outbox: Vec<(Dest, MavMessage)>,
     now: Duration,
     text_id: u16,
+    text_log: TextLog,
     counters: Counters,
     /// Unix time at bridge-clock zero, when the runner knows it (SYSTEM_TIME).
     unix_epoch: Option<Duration>,
@@ -199,6 +214,7 @@ impl Vehicle {
             outbox: Vec::new(),
             now: Duration::ZERO,
             text_id: 0,
+            text_log: TextLog::default(),
             counters: Counters::default(),
             unix_epoch: None,
             origin: None,
@@ -280,10 +296,34 @@ impl Vehicle {
 
     /// Sends a STATUSTEXT to the ground station (chunked if long) and logs it.
     pub fn say(&mut self, severity: MavSeverity, text: &str) {
-        tracing::info!(severity = ?severity, "{text}");
+        self.log_text(severity, text);
         self.text_id = self.text_id.wrapping_add(1).max(1);
         for m in telemetry::statustext(severity, text, self.text_id) {
             self.send(Dest::Gcs, m);
+        }
+    }
+
+    /// Writes a status text to the log too, at most [`LOGGED_TEXTS_PER_SEC`] a second; the
+    /// texts left out are counted and the count logged when the second is over.
+    fn log_text(&mut self, severity: MavSeverity, text: &str) {
+        let t = &mut self.text_log;
+        if self.now.saturating_sub(t.since) >= Duration::from_secs(1) {
+            if t.skipped > 0 {
+                tracing::warn!(
+                    skipped = t.skipped,
+                    "status texts not logged (more than {LOGGED_TEXTS_PER_SEC} a second)"
+                );
+            }
+            *t = TextLog {
+                since: self.now,
+                ..TextLog::default()
+            };
+        }
+        if t.logged < LOGGED_TEXTS_PER_SEC {
+            t.logged += 1;
+            tracing::info!(severity = ?severity, "{text}");
+        } else {
+            t.skipped += 1;
         }
     }
 
