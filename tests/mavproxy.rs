@@ -91,7 +91,8 @@ async fn mavproxy_connects_loads_params_arms_guided_and_loads_a_mission() {
     let t = Duration::from_secs(30);
 
     out.wait("Detected vehicle 1:1", t).await;
-    let got = out.wait("Received 27 parameters", t).await;
+    let count = rovbridge::params::registry::table().len();
+    let got = out.wait(&format!("Received {count} parameters"), t).await;
     assert!(
         !got.contains("ftp"),
         "parameters came over PARAM_VALUE: {got}"
