@@ -12,13 +12,16 @@
 //!    certify for the BlueROV2): 300 flights from far targets at random headings, plant
 //!    inertia and damping at the corners of the certified ranges, initial speeds the bridge
 //!    would accept and delays inside the bounds, all converge (tested, not proved).
+//! 4. The coupled certificate where it holds (a near-isotropic BlueROV2 variant): 100 full
+//!    6-DOF flights with the coupled functional evaluated along each, which never rises, and
+//!    positive controls with the delay above d2 that the same monitor flags.
 
-use nalgebra::{Vector3, Vector6};
+use nalgebra::{Matrix3, Vector3, Vector6};
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 use rov_sitl::plant::Plant;
 use rovbridge::certificate::global::{GlobalData, GlobalSolution};
-use rovbridge::certificate::monitor::{largest_increase, AxisSim, Run};
+use rovbridge::certificate::monitor::{coupled_functional, largest_increase, AxisSim, Run};
 use rovbridge::certificate::{certify, Certificate, Formulation};
 use rovbridge::control::{PdLaw, StateSample, Target};
 use rovbridge::model::{rotation, VehicleModel};
@@ -392,4 +395,203 @@ fn coupled_6dof_flights_converge_across_headings_masses_and_delays() {
         );
     }
     println!("{n} coupled 6-DOF flights converged; largest final error {worst:?}");
+}
+
+/// A BlueROV2 whose sway added mass equals its surge added mass (m_u = m_v = 20.6 kg), bounds
+/// widened by 2 %, and a gentler x-y box of 10 N: the `coupled` certificate holds for it (for the
+/// real BlueROV2 it does not). With the 40 N box the SITL plant (Wu's 2 cm metacentric height)
+/// tilts beyond 85 degrees in many flights, far outside the level assumption, and its Euler
+/// yaw rate is singular there; at 10 N it stays within about 60 degrees.
+fn near_isotropic() -> Params {
+    let mut p = Params::load(concat!(env!("CARGO_MANIFEST_DIR"), "/params/bluerov2.toml")).unwrap();
+    p.vehicle.added_mass[1] = p.vehicle.added_mass[0];
+    p.certificate.plant_margin = 0.02;
+    p.control.saturation = Some([10.0, 10.0, 40.0, 3.0]);
+    p
+}
+
+/// A recorded 6-DOF flight: world-frame x, y, yaw runs, the world-frame horizontal inertia at
+/// each sample, the largest |roll| and |pitch|, and the final error.
+struct Recorded {
+    runs: [Run; 3],
+    m_bar: Vec<Matrix3<f64>>,
+    tilt: f64,
+    error: [f64; 4],
+}
+
+/// One flight of the full 6-DOF plant with the command recomputed at every physics step from
+/// the state d(t) old (the continuous-delay setting of the theorem), recorded for the coupled
+/// functional; stops once within 1 cm / 0.01 rad and nearly at rest for 2 s.
+fn fly_6dof_recorded(
+    p: &Params,
+    eta0: Vector6<f64>,
+    nu0: Vector6<f64>,
+    target: Target,
+    seconds: f64,
+    profile: &Profile,
+) -> Recorded {
+    let model = VehicleModel::new(p).unwrap();
+    let inertia = model.axis_inertia();
+    let law = PdLaw::new(p, model);
+    let mut plant = Plant::new(p).unwrap();
+    plant.set_state(eta0, nu0);
+    let dt = plant.physics_dt();
+    let run = || Run {
+        h: dt,
+        n0: 0,
+        e: Vec::new(),
+        v: Vec::new(),
+        a: Vec::new(),
+        d: Vec::new(),
+    };
+    let mut rec = Recorded {
+        runs: [run(), run(), run()],
+        m_bar: Vec::new(),
+        tilt: 0.0,
+        error: [0.0; 4],
+    };
+    let record = |rec: &mut Recorded, s: &StateSample, t: f64| {
+        let e = target.error(&s.eta);
+        let ed = s.eta_dot();
+        for (run, (err, vel)) in
+            rec.runs
+                .iter_mut()
+                .zip([(e[0], ed[0]), (e[1], ed[1]), (e[3], ed[5])])
+        {
+            // a[i] drives v from sample i to i + 1 (forward difference, as in the per-axis runs).
+            if let Some(&last) = run.v.last() {
+                run.a.push((vel - last) / dt);
+            }
+            run.e.push(err);
+            run.v.push(vel);
+            run.d.push(profile.at(t));
+        }
+        rec.tilt = rec.tilt.max(s.eta[3].abs()).max(s.eta[4].abs());
+        let j = rotation(0.0, 0.0, s.eta[5]);
+        let mut m =
+            j * Matrix3::from_diagonal(&Vector3::new(inertia[0], inertia[1], 0.0)) * j.transpose();
+        m[(2, 2)] = inertia[3];
+        rec.m_bar.push(m);
+    };
+    let mut hist: VecDeque<(f64, StateSample)> = VecDeque::new();
+    hist.push_back((0.0, plant.sample()));
+    record(&mut rec, &hist[0].1, 0.0);
+    let (mut t, mut settled) = (0.0, 0.0);
+    while t < seconds && settled < 2.0 {
+        let want = t - profile.at(t);
+        while hist.len() > 1 && hist[1].0 <= want + 1e-12 {
+            hist.pop_front();
+        }
+        let cmd = law.step(&hist[0].1, &target);
+        plant.set_thrusts(&cmd.thrusts);
+        plant.step(dt);
+        t += dt;
+        let s = plant.sample();
+        let e = target.error(&s.eta);
+        let close = e[..3].iter().all(|x| x.abs() < 0.01) && e[3].abs() < 0.01;
+        let still = s.nu.iter().all(|v| v.abs() < 0.01);
+        settled = if close && still { settled + dt } else { 0.0 };
+        record(&mut rec, &s, t);
+        hist.push_back((t, s));
+    }
+    for run in &mut rec.runs {
+        let last = *run.a.last().unwrap();
+        run.a.push(last);
+    }
+    rec.error = target.error(plant.eta());
+    rec
+}
+
+/// The `coupled` certificate of the near-isotropic vehicle, falsified on the full 6-DOF SITL
+/// plant with its functional V evaluated every 10 ms (the vehicle's true world-frame inertia):
+/// 100 flights to targets up to 3 m away at random headings and yaw targets, initial speed and
+/// yaw rate inside the certificate's energy and yaw-rate bounds, constant-worst and random
+/// delays inside the bounds. Every flight converges, stays below 85 degrees of tilt, and V never
+/// rises beyond 1e-6 of V(0). Positive control: the same monitor flags flights with the delay
+/// at 3 d2.
+#[test]
+fn coupled_certificate_holds_on_the_6dof_sitl_for_a_near_isotropic_vehicle() {
+    let p = near_isotropic();
+    let plants = rovbridge::certificate::axis_plants(&p).unwrap();
+    let cert = rovbridge::certificate::certify_coupled(&p, &plants)
+        .unwrap()
+        .expect("a vehicle model");
+    assert!(cert.certified, "{:?}", cert.status);
+    let data = &cert.data;
+    let sol = rovbridge::certificate::coupled::extract(data, cert.raw.as_ref().unwrap());
+    let pl = &data.plant;
+    let d = p.delay;
+    let mut rng = SmallRng::seed_from_u64(11);
+    let (n, controls) = (100, 5);
+    let mut worst = f64::NEG_INFINITY;
+    let mut flagged = 0;
+    for k in 0..n + controls {
+        let psi0 = rng.gen_range(-std::f64::consts::PI..std::f64::consts::PI);
+        let eta0 = Vector6::new(0.0, 0.0, 5.0, 0.0, 0.0, psi0);
+        let tgt = Target {
+            position: Vector3::new(rng.gen_range(-3.0..3.0), rng.gen_range(-3.0..3.0), 5.0),
+            yaw: rng.gen_range(-3.0..3.0),
+        };
+        // H(0) <= H* and |r(0)| <= r_b, with room to spare.
+        let r0 = rng.gen_range(-0.15..0.15) * pl.yaw_rate_bound;
+        let room = (pl.energy_bound - pl.kinetic_energy(0.0, r0)).max(0.0);
+        let s0 = (2.0 * room / pl.xy_mass[1]).sqrt() * rng.gen_range(0.0..0.3);
+        let dir: f64 = rng.gen_range(-std::f64::consts::PI..std::f64::consts::PI);
+        let vb = rotation(0.0, 0.0, psi0).transpose()
+            * Vector3::new(s0 * dir.cos(), s0 * dir.sin(), 0.0);
+        let nu0 = Vector6::new(vb.x, vb.y, 0.0, 0.0, 0.0, r0);
+        let seed: u64 = rng.gen();
+        let mut r = SmallRng::seed_from_u64(seed);
+        let mut rate = 0.0;
+        let control = k >= n;
+        let profile = if control {
+            Profile::build(30.0, 0.0, 3.0 * d.d2, 3.0 * d.d2, |_, _| 0.0)
+        } else if k % 2 == 0 {
+            Profile::build(30.0, 0.0, d.d2, d.d2, move |_, _| {
+                if r.gen_bool(0.01) {
+                    rate = r.gen_range(d.mu1..d.mu2);
+                }
+                rate
+            })
+        } else {
+            Profile::build(30.0, 0.0, d.d2, d.d2, |_, _| 0.0)
+        };
+        let rec = fly_6dof_recorded(&p, eta0, nu0, tgt, 30.0, &profile);
+        let runs = &rec.runs;
+        let n2 = (3.0 * d.d2 / runs[0].h).round() as usize;
+        let v_at = |i: usize| {
+            coupled_functional(data, &sol, [&runs[0], &runs[1], &runs[2]], i, &rec.m_bar[i])
+        };
+        let v0 = v_at(n2);
+        let (mut prev, mut rise) = (v0, f64::NEG_INFINITY);
+        let mut i = n2 + 10;
+        while i < runs[0].e.len() - 1 {
+            let vi = v_at(i);
+            rise = rise.max((vi - prev) / v0);
+            prev = vi;
+            i += 10;
+        }
+        if control {
+            flagged += usize::from(rise > 1e-4);
+            continue;
+        }
+        check_profile(&profile, 0.0, d.d2, d.mu1, d.mu2);
+        assert!(
+            rec.error[..3].iter().all(|x| x.abs() < 0.02) && rec.error[3].abs() < 0.02,
+            "flight {k}: final error {:?}",
+            rec.error
+        );
+        assert!(
+            rec.tilt < 85f64.to_radians(),
+            "flight {k} tilted {:.1} deg: outside the level assumption",
+            rec.tilt.to_degrees()
+        );
+        assert!(rise <= 1e-6, "flight {k}: V rose by {rise:.3e} of V(0)");
+        worst = worst.max(rise);
+    }
+    println!(
+        "{n} coupled 6-DOF flights converged, largest rise of V {worst:.3e} of V(0); delay 3 d2: \
+         {flagged} of {controls} flagged"
+    );
+    assert!(flagged > 0, "no positive control flagged");
 }

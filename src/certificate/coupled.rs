@@ -18,7 +18,9 @@
 //! [`super::global`]; Psi is checked at the 8 vertices (I_z, D_yaw, d_dot).
 
 use super::bounds::{terminal_speed, AxisPlant};
-use super::global::{axis_terms, AxisVars, GlobalData, Layout, Normalise, PSI_MARGIN};
+use super::global::{
+    axis_terms, AxisVars, GlobalData, GlobalSolution, Layout, Normalise, PSI_MARGIN,
+};
 use super::sdp::{row, sym_outer, Problem, SymExpr};
 use super::{solve_checked, AxisStatus, CertificateParams};
 use crate::model::VehicleModel;
@@ -379,6 +381,51 @@ pub fn build(d: &CoupledData) -> (Problem, CoupledVars) {
         }
     }
     (p, vars)
+}
+
+/// The decision variables of a solved coupled problem, per axis in the shape of
+/// [`GlobalSolution`] (with `p = 0`: the kinetic term is shared, below), for the monitor.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CoupledSolution {
+    /// x, y, yaw: Lur'e weights, R, X, Q2, Q3 (p, N and lambda left empty).
+    pub axes: [GlobalSolution; 3],
+    /// Kinetic term `v^T (diag(p0_xy, p0_xy, p0_yaw) + p1 M_bar) v`.
+    pub p0_xy: f64,
+    /// p0_yaw.
+    pub p0_yaw: f64,
+    /// p1.
+    pub p1: f64,
+}
+
+/// Reads the functional's variables out of a solver vector of [`build`]`(data)`.
+pub fn extract(data: &CoupledData, x: &[f64]) -> CoupledSolution {
+    let (_, vars) = build(data);
+    let m2 = |s: &super::sdp::SymVar| {
+        let m = s.value(x);
+        [[m[(0, 0)], m[(0, 1)]], [m[(1, 0)], m[(1, 1)]]]
+    };
+    let axis = |a: &AxisVars| GlobalSolution {
+        q_a: x[a.q_a],
+        q: a.q.iter().map(|&v| x[v]).collect(),
+        p: [0.0, 0.0],
+        r: m2(&a.r),
+        x: [[x[a.x[0]], x[a.x[1]]], [x[a.x[2]], x[a.x[3]]]],
+        q3: m2(&a.q3),
+        q2: m2(&a.q2),
+        n: Vec::new(),
+        lambda: Vec::new(),
+        raw: Vec::new(),
+    };
+    CoupledSolution {
+        axes: [
+            axis(&vars.axes[0]),
+            axis(&vars.axes[1]),
+            axis(&vars.axes[2]),
+        ],
+        p0_xy: x[vars.p0_xy],
+        p0_yaw: x[vars.p0_yaw],
+        p1: x[vars.p1],
+    }
 }
 
 /// Solves and re-checks the coupled problem.

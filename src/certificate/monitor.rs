@@ -1,11 +1,14 @@
 //! Falsification tools (pure): a per-axis simulator of the delayed saturated loop the
-//! certificate is about, and the `global` functional V evaluated along its trajectory.
+//! certificate is about, and the `global` and `coupled` functionals V evaluated along a
+//! trajectory.
 //!
 //! Plant: `m a = -(lambda + c |v|) v - sat_T(k e(t - d(t)) + alpha v(t - d(t)))`, fixed-step RK4,
 //! the delayed state read from the stored trajectory by linear interpolation. The history before
 //! t = 0 is the consistent constant-velocity one, `e(th) = e0 + v0 th`, `v(th) = v0`, `a = 0`.
 
+use super::coupled::{CoupledData, CoupledSolution};
 use super::global::{isat, GlobalData, GlobalSolution};
+use nalgebra::{Matrix3, Vector3};
 
 /// One axis's plant for a simulation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -202,4 +205,22 @@ pub fn largest_increase(
         i += stride;
     }
     (worst, v0)
+}
+
+/// Evaluates the `coupled` functional at sample `i` of the x, y and yaw runs (world-frame
+/// errors, velocities, accelerations and the delay), with `m_bar` the vehicle's world-frame
+/// inertia `J diag(m_u, m_v, I_z) J^T` at that instant.
+pub fn coupled_functional(
+    data: &CoupledData,
+    sol: &CoupledSolution,
+    runs: [&Run; 3],
+    i: usize,
+    m_bar: &Matrix3<f64>,
+) -> f64 {
+    let val: f64 = (data.axes.iter().zip(&sol.axes).zip(runs))
+        .map(|((d, s), run)| global_functional(d, s, 0.0, run, i))
+        .sum();
+    let v = Vector3::new(runs[0].v[i], runs[1].v[i], runs[2].v[i]);
+    let p0 = Matrix3::from_diagonal(&Vector3::new(sol.p0_xy, sol.p0_xy, sol.p0_yaw));
+    val + (v.transpose() * (p0 + m_bar * sol.p1) * v)[(0, 0)]
 }
