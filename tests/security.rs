@@ -82,6 +82,17 @@ fn local_target(xyz: [f32; 3], yaw: f32) -> MavMessage {
     })
 }
 
+/// The refused station's heartbeat shows the vehicle disarmed and in MANUAL (19), and the
+/// allowed station sees it disarmed over its next two heartbeats.
+async fn assert_still_disarmed_in_manual(refused: &mut Gcs, allowed: &mut Gcs) {
+    let hb = refused.wait_heartbeat().await;
+    assert!(!hb
+        .base_mode
+        .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
+    assert_eq!(hb.custom_mode, 19, "still MANUAL");
+    assert_eq!(armed_over(allowed, 2).await, [false, false]);
+}
+
 /// The next `n` heartbeats; their armed bits.
 async fn armed_over(gcs: &mut Gcs, n: usize) -> Vec<bool> {
     let mut out = Vec::new();
@@ -358,12 +369,7 @@ async fn allow_list_drops_commands_from_other_systems_while_telemetry_flows() {
             _ => None,
         })
         .await;
-    let hb = stranger.wait_heartbeat().await;
-    assert!(!hb
-        .base_mode
-        .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
-    assert_eq!(hb.custom_mode, 19, "still MANUAL");
-    assert_eq!(armed_over(&mut gcs, 2).await, [false, false]);
+    assert_still_disarmed_in_manual(&mut stranger, &mut gcs).await;
 
     // The allowed ground station flies.
     gcs.arm_guided().await;
@@ -533,12 +539,7 @@ async fn sysid_enforce_set_by_param_set_ignores_another_station_while_telemetry_
         _ => None,
     })
     .await;
-    let hb = b.wait_heartbeat().await;
-    assert!(!hb
-        .base_mode
-        .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
-    assert_eq!(hb.custom_mode, 19, "still MANUAL");
-    assert_eq!(armed_over(&mut a, 2).await, [false, false]);
+    assert_still_disarmed_in_manual(&mut b, &mut a).await;
 
     // A flies; B's target and disarm change nothing.
     a.arm_guided().await;

@@ -761,6 +761,16 @@ mod tests {
         })
     }
 
+    /// A SETUP_SIGNING to the vehicle with `key`.
+    fn setup_signing(key: [u8; 32]) -> MavMessage {
+        MavMessage::SETUP_SIGNING(SETUP_SIGNING_DATA {
+            initial_timestamp: 0,
+            target_system: 1,
+            target_component: 1,
+            secret_key: key,
+        })
+    }
+
     fn signed_encoder(key: [u8; 32]) -> Encoder {
         let mut e = Encoder::new(255, 190);
         e.set_signing(Some(Arc::new(SigningKey::from_bytes(key).signing_data(0))));
@@ -878,28 +888,20 @@ mod tests {
     #[test]
     fn setup_signing_turns_signing_on_then_needs_a_signature() {
         let sec = Security::new(SecurityConfig::default());
-        let setup = |key| {
-            MavMessage::SETUP_SIGNING(SETUP_SIGNING_DATA {
-                initial_timestamp: 0,
-                target_system: 1,
-                target_component: 1,
-                secret_key: key,
-            })
-        };
         let mut plain = Encoder::new(255, 190);
         assert_eq!(
-            sec.admit(&inbound(&plain.encode(&setup(KEY)))),
+            sec.admit(&inbound(&plain.encode(&setup_signing(KEY)))),
             Verdict::Consumed
         );
         assert!(sec.is_signing());
         // Unsigned attempts to change or clear the key are refused.
         assert_eq!(
-            sec.admit(&inbound(&plain.encode(&setup([0; 32])))),
+            sec.admit(&inbound(&plain.encode(&setup_signing([0; 32])))),
             Verdict::Refused(Refusal::Unsigned)
         );
         assert!(sec.is_signing());
         // A signed zero key turns signing off.
-        let off = signed_encoder(KEY).encode(&setup([0; 32]));
+        let off = signed_encoder(KEY).encode(&setup_signing([0; 32]));
         assert_eq!(sec.admit(&inbound(&off)), Verdict::Consumed);
         assert!(!sec.is_signing());
         assert_eq!(sec.counters().setup_signing_accepted, 2);
@@ -917,17 +919,9 @@ mod tests {
             key_file: Some(path.clone()),
             ..Default::default()
         });
-        let setup = |key| {
-            MavMessage::SETUP_SIGNING(SETUP_SIGNING_DATA {
-                initial_timestamp: 0,
-                target_system: 1,
-                target_component: 1,
-                secret_key: key,
-            })
-        };
         let mut plain = Encoder::new(255, 190);
         assert_eq!(
-            sec.admit(&inbound(&plain.encode(&setup(KEY)))),
+            sec.admit(&inbound(&plain.encode(&setup_signing(KEY)))),
             Verdict::Consumed
         );
         let meta = std::fs::metadata(&path).unwrap();
@@ -936,20 +930,20 @@ mod tests {
         assert_eq!(saved.expose(), &KEY);
         // A refused SETUP_SIGNING (unsigned while signing is on) leaves the file alone.
         assert_eq!(
-            sec.admit(&inbound(&plain.encode(&setup([9; 32])))),
+            sec.admit(&inbound(&plain.encode(&setup_signing([9; 32])))),
             Verdict::Refused(Refusal::Unsigned)
         );
         assert_eq!(SigningKey::from_file(&path).unwrap().expose(), &KEY);
         // A signed new key replaces it; a signed zero key removes the file.
         let mut signed = signed_encoder(KEY);
         assert_eq!(
-            sec.admit(&inbound(&signed.encode(&setup([5; 32])))),
+            sec.admit(&inbound(&signed.encode(&setup_signing([5; 32])))),
             Verdict::Consumed
         );
         assert_eq!(SigningKey::from_file(&path).unwrap().expose(), &[5; 32]);
         let mut signed = signed_encoder([5; 32]);
         assert_eq!(
-            sec.admit(&inbound(&signed.encode(&setup([0; 32])))),
+            sec.admit(&inbound(&signed.encode(&setup_signing([0; 32])))),
             Verdict::Consumed
         );
         assert!(!path.exists());
