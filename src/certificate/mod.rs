@@ -397,14 +397,17 @@ pub fn solve_checked(problem: &sdp::Problem) -> Result<Vec<f64>, AxisStatus> {
     if out.status != SolverStatus::Solved {
         return Err(AxisStatus::from_solver(out.status));
     }
-    problem
-        .recheck(&out.x)
-        .map_err(|f| AxisStatus::RecheckFailed {
-            block: f.block,
-            min_eigenvalue: f.min_eigenvalue,
-            required: f.required,
-        })?;
+    recheck_status(problem, &out.x)?;
     Ok(out.x)
+}
+
+/// Re-checks every block of `problem` at `x`; a failure as the typed refusal.
+fn recheck_status(problem: &sdp::Problem, x: &[f64]) -> Result<(), AxisStatus> {
+    problem.recheck(x).map_err(|f| AxisStatus::RecheckFailed {
+        block: f.block,
+        min_eigenvalue: f.min_eigenvalue,
+        required: f.required,
+    })
 }
 
 /// Solves and re-checks one axis's `global` problem.
@@ -438,13 +441,7 @@ pub fn solve_theorem1(data: &Theorem1Data) -> (AxisStatus, Option<Theorem1Soluti
         for (v, val) in theorem1::fixed_values(data, &vars) {
             out.x[v] = val;
         }
-        problem
-            .recheck(&out.x)
-            .map_err(|f| AxisStatus::RecheckFailed {
-                block: f.block,
-                min_eigenvalue: f.min_eigenvalue,
-                required: f.required,
-            })?;
+        recheck_status(&problem, &out.x)?;
         Ok(theorem1::extract(
             data,
             &vars,
