@@ -6,8 +6,7 @@
 //!
 //! Run: `cargo build --release --workspace && cargo bench --bench closed_loop`.
 
-#[path = "../tests/common/lockstep.rs"]
-mod lockstep;
+use rovbridge_testkit::lockstep;
 
 use rovbridge::control::Target;
 use rovbridge::params::{DelaySpec, Params};

@@ -5,7 +5,7 @@
 //! Each phase is one flight of `rovbridge sim` (release build, real time, loopback UDP, the real
 //! rov-sitl): a ground station (this program) sends its 1 Hz HEARTBEAT, arms, switches to
 //! GUIDED and sends a target; from the target's acceptance, for `ROVBRIDGE_FLOOD_SECS` (default
-//! 30) seconds, the phase is measured, in a flood phase with the flood of `tests/common/flood.rs`
+//! 30) seconds, the phase is measured, in a flood phase with the flood of `rovbridge_testkit::flood`
 //! on the ground-station link the whole time. Phases alternate quiet, flood, quiet, ... (
 //! `ROVBRIDGE_FLOOD_ROUNDS` floods, default 2, between quiet phases), so that whatever else the
 //! machine does falls on both alike and shows as spread between phases of the same kind.
@@ -21,8 +21,7 @@
 //!
 //! Run: `cargo build --release --workspace && cargo bench --bench flood`.
 
-#[path = "../tests/common/mod.rs"]
-mod common;
+use rovbridge_testkit as common;
 
 use common::flood::{flood, repertoire, FloodReport, RATE};
 use common::*;

@@ -5,7 +5,6 @@ use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use nalgebra::{DVector, Vector3, Vector6};
 use rov_sitl::plant::Plant;
 use rovbridge::control::{PdLaw, Stamp, StateSample, Target};
-use rovbridge::model::VehicleModel;
 use rovbridge::params::Params;
 
 fn params() -> Params {
@@ -27,7 +26,7 @@ fn plant_step(c: &mut Criterion) {
 
 fn pd_step(c: &mut Criterion) {
     let p = params();
-    let law = PdLaw::new(&p, VehicleModel::new(&p).unwrap());
+    let law = PdLaw::new(&p, p.model().unwrap());
     let sample = StateSample {
         stamp: Stamp(1_000_000),
         eta: Vector6::new(1.0, -2.0, 3.0, 0.05, -0.03, 2.0),

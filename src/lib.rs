@@ -5,19 +5,19 @@
 //! round-trip delay from the stamps the loop carries, decides every position target with a
 //! domain-of-attraction certificate, and speaks ArduSub-flavoured MAVLink to ground stations.
 //!
-//! Pure logic ([`model`], [`control`], [`certificate`], [`params`]) is kept apart from I/O
-//! ([`link`], [`runner`], [`sim`]); the vehicle endpoint ([`vehicle`]) is a synchronous state
-//! machine fed with messages and clock ticks, so that it can be tested and fuzzed without sockets.
+//! The solver-free core (the model, the parameter files, the pure control law, the plant-link
+//! contract and the links) is the `rovbridge-core` crate, re-exported here under the same names,
+//! so that the simulator and the fuzzers build without clarabel. This crate adds the
+//! certificate ([`certificate`]), the vehicle endpoint ([`vehicle`]: a synchronous state machine
+//! fed with messages and clock ticks, tested and fuzzed without sockets), its MAVLink parameter
+//! table ([`registry`]), and the I/O around them ([`runner`], [`sim`], [`commands`]).
+
+pub use rovbridge_core::{axis, contract, control, link, model, params, process, trajectory};
 
 pub mod certificate;
 pub mod commands;
-pub mod contract;
-pub mod control;
 pub mod demo;
-pub mod link;
-pub mod model;
-pub mod params;
-pub mod process;
+pub mod registry;
 pub mod runner;
 pub mod sim;
 pub mod vehicle;

@@ -10,7 +10,8 @@
 use crate::certificate::certify;
 use crate::link::tlog::Tlog;
 use crate::link::{Encoder, Link, LinkError};
-use crate::params::{registry, Params};
+use crate::params::Params;
+use crate::registry;
 use crate::vehicle::{
     cache_dir, CertificateGate, Completion, Dest, Request, TargetGate, Vehicle, COMPONENT_ID,
     PLANT_COMPONENT_ID, SYSTEM_ID,

@@ -28,11 +28,16 @@ pub async fn start_sitl(
         );
     }
     let mut command = Command::new(sitl);
-    // SAFETY: prctl in the forked child before exec only sets a kernel attribute; it touches no
-    // memory of ours. It makes the simulator die with the bridge, even if the bridge is killed.
+    // SAFETY: prctl and setpgid in the forked child before exec only set kernel attributes;
+    // they touch no memory of ours.
+    // - PR_SET_PDEATHSIG: the simulator dies with the bridge, even if the bridge is killed.
+    // - setpgid(0, 0): the simulator gets a process group of its own, so a terminal's Ctrl-C
+    //   (SIGINT to the foreground group) reaches only the bridge, which then stops the
+    //   simulator itself. Otherwise both get the signal and the simulator's clean exit can win
+    //   the race against the bridge's own shutdown and be reported as a crash.
     unsafe {
         command.pre_exec(|| {
-            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 || libc::setpgid(0, 0) != 0 {
                 return Err(std::io::Error::last_os_error());
             }
             Ok(())

@@ -10,7 +10,7 @@ use rovbridge::certificate::{
     CacheOutcome, CoupledMode, Decision, Formulation, Refusal, Region,
 };
 use rovbridge::control::{PdLaw, Target};
-use rovbridge::model::{rotation, VehicleModel};
+use rovbridge::model::rotation;
 use rovbridge::params::Params;
 use std::collections::VecDeque;
 
@@ -257,7 +257,7 @@ pub fn fly(
     seconds: f64,
     delay: f64,
 ) -> ([f64; 4], f64) {
-    let model = VehicleModel::new(params).unwrap();
+    let model = params.model().unwrap();
     let law = PdLaw::new(params, model);
     let mut plant = Plant::new(params).unwrap();
     let eta = Vector6::new(eta0[0], eta0[1], eta0[2], 0.0, 0.0, eta0[3]);

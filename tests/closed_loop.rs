@@ -57,7 +57,7 @@ fn fly(start: [f64; 4], target: &Target, secs: u64) -> Run {
     p.sitl.initial_attitude = [0.0, 0.0, start[3]];
     p.link.delay = DelaySpec::Const { ms: ONE_WAY * 1e3 };
     p.validate().unwrap();
-    let model = VehicleModel::new(&p).unwrap();
+    let model = p.model().unwrap();
     let law = PdLaw::new(&p, model.clone());
     let mut plant = Plant::new(&p).unwrap();
     let mut state_link = LinkDirection::new(&p.link.direction(LinkDirectionName::State), 1);

@@ -2,7 +2,7 @@
 //! SITL's link model injected, bound violations raise the failsafe and clear, and a lossy,
 //! duplicating, reordering link still flies with no stale command ever applied.
 
-mod common;
+use rovbridge_testkit as common;
 
 use common::lockstep::Loop;
 use common::*;

@@ -1,7 +1,7 @@
 //! Failsafes in in-process lockstep (issue 6): the ground station's heartbeat lost and back,
 //! the plant link lost and back, and the vehicle side's own command timeout.
 
-mod common;
+use rovbridge_testkit as common;
 
 use common::lockstep::Loop;
 use common::*;
@@ -137,7 +137,7 @@ fn a_restarted_vehicle_is_taken_back_without_stale_commands() {
     drop(old);
     l.log.clear();
     // Run the new vehicle on the bridge's clock, which is ahead of the new vehicle's.
-    let model = rovbridge::model::VehicleModel::new(&p).unwrap();
+    let model = p.model().unwrap();
     let mut resumed = false;
     for _ in 0..400 {
         let next = l.sim.next_event();

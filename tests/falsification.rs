@@ -24,7 +24,7 @@ use rovbridge::certificate::global::{GlobalData, GlobalSolution};
 use rovbridge::certificate::monitor::{coupled_functional, largest_increase, AxisSim, Run};
 use rovbridge::certificate::{certify, Certificate, Formulation};
 use rovbridge::control::{PdLaw, StateSample, Target};
-use rovbridge::model::{rotation, VehicleModel};
+use rovbridge::model::rotation;
 use rovbridge::params::Params;
 use std::collections::VecDeque;
 
@@ -267,7 +267,7 @@ fn fly_6dof(
     seconds: f64,
     profile: &Profile,
 ) -> [f64; 4] {
-    let law = PdLaw::new(law_params, VehicleModel::new(law_params).unwrap());
+    let law = PdLaw::new(law_params, law_params.model().unwrap());
     let mut plant = Plant::new(plant_params).unwrap();
     plant.set_state(eta0, nu0);
     let dt = plant.physics_dt();
@@ -326,7 +326,7 @@ fn coupled_6dof_flights_converge_across_headings_masses_and_delays() {
     let corners = [(0.85, 0.9), (0.85, 1.1), (1.15, 0.9), (1.15, 1.1)];
     let plants: Vec<Params> = corners.iter().map(|&(a, b)| corner(&p, a, b)).collect();
     for q in &plants {
-        let m = VehicleModel::new(q).unwrap();
+        let m = q.model().unwrap();
         for (ax, (inertia, (lin, quad))) in c
             .axes
             .iter()
@@ -430,7 +430,7 @@ fn fly_6dof_recorded(
     seconds: f64,
     profile: &Profile,
 ) -> Recorded {
-    let model = VehicleModel::new(p).unwrap();
+    let model = p.model().unwrap();
     let inertia = model.axis_inertia();
     let law = PdLaw::new(p, model);
     let mut plant = Plant::new(p).unwrap();

@@ -1,7 +1,7 @@
 //! Process level over real UDP on 127.0.0.1: `rovbridge sim` (the bridge and rov-sitl as
 //! processes) flown by a test ground station written with the mavlink crate.
 
-mod common;
+use rovbridge_testkit as common;
 
 use common::*;
 use mavlink::dialects::common::*;

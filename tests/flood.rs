@@ -11,9 +11,9 @@
 //!
 //! Behaviour only: how long a control step takes under the flood, against a quiet link, is
 //! measured by `benches/flood.rs` (`cargo bench --bench flood`). The flood generator is shared
-//! with it (`tests/common/flood.rs`). The two tests take turns (a lock).
+//! with it (`rovbridge_testkit::flood`). The two tests take turns (a lock).
 
-mod common;
+use rovbridge_testkit as common;
 
 use common::flood::{flood, repertoire, RATE};
 use common::*;

@@ -6,10 +6,9 @@
 //! The bridge listens (`--gcs udpin:127.0.0.1:0`) and the script connects to the port from its
 //! ready line, so no port is picked and dropped. Each test works on a scratch copy of
 //! params/bluerov2.toml (with its cached certificates), so saving and re-certifying never touch
-//! the repository. Needs a Python with pymavlink: `$ROVBRIDGE_PYTHON` (set by .ci/run) or
-//! `python3`.
+//! the repository. Real pymavlink from the project's `.venv` (made by `scripts/test`).
 
-mod common;
+use rovbridge_testkit as common;
 
 use common::*;
 use std::path::Path;

@@ -3,10 +3,10 @@
 //! It connects, downloads the parameters (its FTP attempt is NAKed at once and it falls back to
 //! PARAM_REQUEST_LIST), switches to GUIDED, arms, loads a 3-waypoint mission and lists it back.
 //!
-//! Needs MAVProxy beside pymavlink in `$ROVBRIDGE_PYTHON` (lean install:
-//! `pip install --no-deps mavproxy`).
+//! Real MAVProxy (headless, installed without its GUI dependencies) from the project's `.venv`
+//! (made by `scripts/test`).
 
-mod common;
+use rovbridge_testkit as common;
 
 use common::*;
 use std::process::Stdio;
@@ -91,7 +91,7 @@ async fn mavproxy_connects_loads_params_arms_guided_and_loads_a_mission() {
     let t = Duration::from_secs(30);
 
     out.wait("Detected vehicle 1:1", t).await;
-    let count = rovbridge::params::registry::table().len();
+    let count = rovbridge::registry::table().len();
     let got = out.wait(&format!("Received {count} parameters"), t).await;
     assert!(
         !got.contains("ftp"),

@@ -10,7 +10,6 @@ use rovbridge::commands::plot::{
     VELOCITY_COLOR,
 };
 use rovbridge::control::{PdLaw, Target};
-use rovbridge::model::VehicleModel;
 use rovbridge::params::Params;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -36,7 +35,7 @@ fn target() -> Target {
 /// (50 Hz), and writes the CSV the way rov-sitl does.
 fn fly_to_csv(path: &Path, secs: f64) {
     let p = Params::load(PARAMS).unwrap();
-    let law = PdLaw::new(&p, VehicleModel::new(&p).unwrap());
+    let law = PdLaw::new(&p, p.model().unwrap());
     let mut plant = Plant::new(&p).unwrap();
     plant.set_state(
         Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0),

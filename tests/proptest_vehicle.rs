@@ -1,12 +1,11 @@
 //! Property tests (proptest) on the path bytes -> link decoder -> security layer -> vehicle,
-//! with the invariants of `proptest_harness` checked after every message: random bytes,
+//! with the invariants of `rovbridge_testkit::harness` checked after every message: random bytes,
 //! mutated flights, and structured messages with any field values (NaN, infinities, huge
 //! counts, unknown names), with signing off and on.
 
 #![allow(deprecated)]
 
-#[path = "proptest_harness/mod.rs"]
-mod harness;
+use rovbridge_testkit::harness;
 
 use harness::*;
 use mavlink::dialects::common::*;

@@ -1,7 +1,7 @@
 //! examples/goto.py, unchanged, flies `rovbridge sim` with real pymavlink.
-//! Needs a Python with pymavlink: `$ROVBRIDGE_PYTHON` (set by .ci/run) or `python3`.
+//! Real pymavlink from the project's `.venv` (made by `scripts/test`).
 
-mod common;
+use rovbridge_testkit as common;
 
 use common::*;
 use std::time::Duration;

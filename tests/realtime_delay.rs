@@ -2,7 +2,7 @@
 //! (2 x 25 ms) within 5 ms, and pymavlink's TIMESYNC requests get correct replies with
 //! GCS_RTT_MS streamed.
 
-mod common;
+use rovbridge_testkit as common;
 
 use common::*;
 use mavlink::dialects::common::*;

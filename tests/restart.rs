@@ -3,7 +3,7 @@
 //! running, and started again on the same parameter file. It must come back disarmed, in
 //! MANUAL, with the parameters it had saved, and take the running vehicle back.
 
-mod common;
+use rovbridge_testkit as common;
 
 use common::*;
 use mavlink::dialects::common::*;

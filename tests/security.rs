@@ -3,7 +3,7 @@
 //! security layer (so it also refuses anything unsigned the bridge might send); unsigned and
 //! replayed packets come from a second, plain socket.
 
-mod common;
+use rovbridge_testkit as common;
 
 use common::*;
 use mavlink::dialects::common::*;

@@ -1,7 +1,7 @@
 //! The same flight with the ground-station link over a real pseudo-terminal pair: the bridge
 //! opens the slave side as `serial:/dev/pts/N:115200`, the test ground station the master side.
 
-mod common;
+use rovbridge_testkit as common;
 
 use common::*;
 use mavlink::dialects::common::*;

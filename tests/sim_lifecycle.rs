@@ -1,7 +1,8 @@
-//! `rovbridge sim` as a user runs it: SIGTERM stops both processes cleanly, and a crash of the
-//! simulator is reported with a non-zero exit.
+//! `rovbridge sim` as a user runs it: SIGTERM, or a terminal's Ctrl-C (SIGINT to the whole
+//! process group), stops both processes cleanly, and a crash of the simulator is reported with
+//! a non-zero exit.
 
-mod common;
+use rovbridge_testkit as common;
 
 use common::*;
 use std::time::Duration;
@@ -10,7 +11,12 @@ use tokio::process::Command;
 
 /// Starts `rovbridge sim` and returns it with the simulator's pid (from its ready line).
 async fn start() -> (tokio::process::Child, i32) {
-    let mut child = Command::new(rovbridge_bin())
+    start_in(Command::new(rovbridge_bin())).await
+}
+
+/// [`start`] with a command set up beforehand (e.g. in a process group of its own).
+async fn start_in(mut command: Command) -> (tokio::process::Child, i32) {
+    let mut child = command
         .args([
             "sim",
             "--lockstep",
@@ -69,6 +75,38 @@ async fn sigterm_stops_bridge_and_simulator() {
         gone.is_ok(),
         "rov-sitl still running after the bridge stopped"
     );
+}
+
+/// A terminal's Ctrl-C: SIGINT to every process of the foreground group at once, as the tty
+/// driver sends it. Twenty times, because the failure it guards against was a race (the
+/// simulator's own clean exit seen first, reported as "rov-sitl exited unexpectedly").
+#[tokio::test]
+async fn ctrl_c_to_the_process_group_stops_cleanly_every_time() {
+    for run in 0..20 {
+        let mut command = Command::new(rovbridge_bin());
+        command.process_group(0);
+        let (mut child, sitl) = start_in(command).await;
+        let group = child.id().unwrap() as i32;
+        // Vary the moment a little, so the signal lands at different points of the loop.
+        tokio::time::sleep(Duration::from_millis(20 * (run % 5))).await;
+        // SAFETY: killpg(2) on the process group of our own child.
+        assert_eq!(unsafe { libc::killpg(group, libc::SIGINT) }, 0);
+        let status = tokio::time::timeout(Duration::from_secs(10), child.wait())
+            .await
+            .expect("rovbridge exits after Ctrl-C")
+            .unwrap();
+        assert!(
+            status.success(),
+            "run {run}: Ctrl-C must stop cleanly: {status}"
+        );
+        let gone = tokio::time::timeout(Duration::from_secs(5), async {
+            while alive(sitl) {
+                tokio::time::sleep(Duration::from_millis(20)).await;
+            }
+        })
+        .await;
+        assert!(gone.is_ok(), "run {run}: rov-sitl still running");
+    }
 }
 
 #[tokio::test]

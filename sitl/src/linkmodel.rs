@@ -28,7 +28,7 @@
 use nalgebra::Vector3;
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
-use rovbridge::params::{DelaySpec, LinkDirectionParams, SOUND_SPEED};
+use rovbridge_core::params::{DelaySpec, LinkDirectionParams, SOUND_SPEED};
 
 /// Duration of one segment of the random walk (s): the slope is constant on each segment.
 pub const WALK_SEGMENT_S: f64 = 0.1;

@@ -8,10 +8,9 @@
 use anyhow::Context;
 use clap::Parser;
 use rov_sitl::sim::{LogEvent, Nanos, VehicleSim};
-use rovbridge::contract;
-use rovbridge::link::{Link, LinkAddr};
-use rovbridge::model::VehicleModel;
-use rovbridge::params::{
+use rovbridge_core::contract;
+use rovbridge_core::link::{Link, LinkAddr};
+use rovbridge_core::params::{
     parse_directed_delay, parse_directed_probability, DelaySpec, Directed, Params,
 };
 use std::io::Write;
@@ -60,7 +59,7 @@ struct Args {
 }
 
 fn main() -> anyhow::Result<()> {
-    rovbridge::process::init_tracing();
+    rovbridge_core::process::init_tracing();
     let args = Args::parse();
     let mut params = Params::load(&args.params)?;
     params
@@ -79,7 +78,7 @@ fn main() -> anyhow::Result<()> {
 }
 
 async fn run(args: Args, params: Params) -> anyhow::Result<()> {
-    let model = VehicleModel::new(&params)?;
+    let model = params.model()?;
     let mut sim = VehicleSim::new(&params)?;
     let mut link = Link::open(&args.link).await?;
     println!(
@@ -99,7 +98,7 @@ async fn run(args: Args, params: Params) -> anyhow::Result<()> {
             let mut w = std::io::BufWriter::new(
                 std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?,
             );
-            writeln!(w, "{}", rovbridge::commands::plot::CSV_HEADER)?;
+            writeln!(w, "{}", rovbridge_core::trajectory::CSV_HEADER)?;
             Some(w)
         }
         None => None,
@@ -109,7 +108,7 @@ async fn run(args: Args, params: Params) -> anyhow::Result<()> {
     let sim_now_wall = |w: Instant| -> Nanos {
         (w.duration_since(wall0).as_secs_f64() * args.speedup * 1e9) as Nanos
     };
-    let shutdown = rovbridge::process::shutdown_signal();
+    let shutdown = rovbridge_core::process::shutdown_signal();
     tokio::pin!(shutdown);
     loop {
         if end.is_some_and(|e| sim.now() >= e) {
@@ -191,7 +190,7 @@ fn record(
         writeln!(
             w,
             "{}",
-            rovbridge::commands::plot::csv_line(t, &sim.plant().sample())
+            rovbridge_core::trajectory::csv_line(t, &sim.plant().sample())
         )?;
     }
     Ok(())

@@ -6,7 +6,7 @@
 //! ```
 //!
 //! with `M = M_RB + M_A`, `C = C_RB + C_A`, `D = D_l + D_n(|nu|)` and `g` from weight, buoyancy,
-//! r_g and r_b, all from [`rovbridge::model::VehicleModel`]. The thrusts `f` are held constant
+//! r_g and r_b, all from [`rovbridge_core::model::VehicleModel`]. The thrusts `f` are held constant
 //! between commands (zero-order hold) and clamped to each thruster's limits. The integrator is
 //! a fixed-step classical Runge-Kutta (RK4); [`Plant::advance`] runs it at `[sitl] physics_hz`.
 //!
@@ -14,9 +14,9 @@
 //! passively stable ROV (Euler angles are singular at +-90 degrees of pitch).
 
 use nalgebra::{DVector, Vector3, Vector6};
-use rovbridge::control::{Stamp, StateSample};
-use rovbridge::model::{kinematics, wrap_angle, VehicleModel};
-use rovbridge::params::{Params, ParamsError, SitlParams};
+use rovbridge_core::control::{Stamp, StateSample};
+use rovbridge_core::model::{kinematics, wrap_angle, VehicleModel};
+use rovbridge_core::params::{Params, ParamsError, SitlParams};
 use std::time::Duration;
 
 /// The vehicle's state, its thrusters' commands and its own clock.
@@ -35,7 +35,7 @@ impl Plant {
     /// A plant built from a parameter file, at the initial state of its `[sitl]` section, with
     /// every thruster off.
     pub fn new(params: &Params) -> Result<Self, ParamsError> {
-        Ok(Self::from_model(VehicleModel::new(params)?, &params.sitl))
+        Ok(Self::from_model(params.model()?, &params.sitl))
     }
 
     /// A plant with a given model, at the initial state and physics rate of `sitl`.

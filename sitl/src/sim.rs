@@ -10,10 +10,10 @@ use mavlink::dialects::common::{
     MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA,
 };
 use nalgebra::{DVector, Vector3};
-use rovbridge::contract::{self, Echo, WireCommand};
-use rovbridge::control::Stamp;
-use rovbridge::link::Encoder;
-use rovbridge::params::{LinkDirectionName, Params};
+use rovbridge_core::contract::{self, Echo, WireCommand};
+use rovbridge_core::control::Stamp;
+use rovbridge_core::link::Encoder;
+use rovbridge_core::params::{LinkDirectionName, Params};
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 

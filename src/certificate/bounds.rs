@@ -7,7 +7,6 @@
 //! with the heading); everything derived is widened by `plant_margin`.
 
 use super::AXIS_NAMES;
-use crate::model::VehicleModel;
 use crate::params::{DelayBounds, Params, ParamsError};
 use serde::{Deserialize, Serialize};
 
@@ -75,7 +74,7 @@ impl AxisPlant {
 
 /// Derives the four axes' bounds from validated params.
 pub fn axis_plants(params: &Params) -> Result<Vec<AxisPlant>, ParamsError> {
-    let model = VehicleModel::new(params)?;
+    let model = params.model()?;
     let cp = &params.certificate;
     let margin = cp.plant_margin;
     let inertia = model.axis_inertia();

@@ -23,7 +23,6 @@ use super::global::{
 };
 use super::sdp::{row, sym_outer, Problem, SymExpr};
 use super::{solve_checked, AxisStatus, CertificateParams};
-use crate::model::VehicleModel;
 use crate::params::{DelayBounds, Params, ParamsError};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
@@ -129,7 +128,7 @@ impl CoupledPlant {
         if o.mass.is_some() || o.damping_linear.is_some() || o.damping_quadratic.is_some() {
             return Ok(None);
         }
-        let model = VehicleModel::new(params)?;
+        let model = params.model()?;
         let inertia = model.axis_inertia();
         let damping = model.axis_damping();
         let sat = match o.saturation {

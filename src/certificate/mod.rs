@@ -20,14 +20,13 @@ pub mod global;
 pub mod margins;
 pub mod monitor;
 pub mod paper;
-mod params;
 pub mod sdp;
 pub mod theorem1;
 
+pub use crate::params::{CertificateParams, CoupledMode, Formulation, PlantOverride};
 pub use bounds::{axis_plants, AxisPlant};
 pub use cache::{cache_key, load_or_solve, CacheOutcome};
 pub use decide::{AcceptanceInput, AxisState, Decision, Refusal};
-pub use params::{CertificateParams, CoupledMode, Formulation, PlantOverride};
 
 use crate::params::{DelayBounds, Params, ParamsError};
 use clarabel::solver::SolverStatus;
@@ -38,7 +37,7 @@ use std::time::Instant;
 use theorem1::{Theorem1Data, Theorem1Solution};
 
 /// Names of the certified axes, in order.
-pub const AXIS_NAMES: [&str; 4] = ["x", "y", "z", "yaw"];
+pub use crate::axis::AXIS_NAMES;
 
 /// Version of the certificate's JSON and of its cache key.
 pub const CERTIFICATE_VERSION: u32 = 2;

@@ -6,7 +6,8 @@
 //! controller is certified first and the file is left alone when it is not certifiable.
 
 use crate::certificate::cache_key;
-use crate::params::{registry, Params};
+use crate::params::Params;
+use crate::registry;
 use crate::vehicle::{cache_dir, CertificateGate};
 use anyhow::{bail, Context};
 use std::path::PathBuf;

@@ -17,20 +17,15 @@
 //! Only the SVG backend of plotters is used (no font or image libraries).
 
 use crate::certificate::{load_or_solve, AxisCertificate, Certificate, Formulation, AXIS_NAMES};
-use crate::control::{StateSample, Target};
+use crate::control::Target;
 use crate::model::{kinematics, wrap_angle};
 use crate::params::Params;
-use anyhow::{bail, Context};
-use nalgebra::{Vector3, Vector6};
+pub use crate::trajectory::{csv_line, parse_trajectory, TrajectorySample, CSV_FIELDS, CSV_HEADER};
+use anyhow::Context;
+use nalgebra::Vector3;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
-
-/// Header line of a trajectory CSV: time (s), eta (m, rad), nu (m/s, rad/s).
-pub const CSV_HEADER: &str = "t,x,y,z,roll,pitch,yaw,u,v,w,p,q,r";
-
-/// Number of fields of a trajectory CSV line.
-pub const CSV_FIELDS: usize = 13;
 
 /// Stroke colour of the trajectory in `phase.svg` and of `e(t)` in `time.svg`.
 pub const TRAJECTORY_COLOR: RGBColor = RGBColor(0x1f, 0x77, 0xb4);
@@ -92,83 +87,11 @@ pub fn parse_target(s: &str) -> Result<Target, String> {
     }
 }
 
-/// One line of a trajectory CSV (no newline) for a sample taken at `t` seconds.
-pub fn csv_line(t: f64, s: &StateSample) -> String {
-    let mut out = format!("{t}");
-    for x in s.eta.iter().chain(s.nu.iter()) {
-        out.push(',');
-        out.push_str(&x.to_string());
-    }
-    out
-}
-
-/// One state sample read from a trajectory CSV.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TrajectorySample {
-    /// Time (s).
-    pub t: f64,
-    /// eta = [x, y, z, roll, pitch, yaw] (m, rad), world frame.
-    pub eta: Vector6<f64>,
-    /// nu = [u, v, w, p, q, r] (m/s, rad/s), body frame.
-    pub nu: Vector6<f64>,
-}
-
 /// Reads a trajectory CSV file (see [`parse_trajectory`]).
 pub fn read_trajectory(path: &Path) -> anyhow::Result<Vec<TrajectorySample>> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("reading trajectory {}", path.display()))?;
     parse_trajectory(&text).with_context(|| format!("trajectory {}", path.display()))
-}
-
-/// Parses a trajectory CSV: an optional [`CSV_HEADER`] line, then one line of
-/// [`CSV_FIELDS`] finite numbers per sample with non-decreasing time. Blank lines and lines
-/// starting with `#` are skipped. Errors name the (1-based) line.
-pub fn parse_trajectory(text: &str) -> anyhow::Result<Vec<TrajectorySample>> {
-    let names: Vec<&str> = CSV_HEADER.split(',').collect();
-    let mut out: Vec<TrajectorySample> = Vec::new();
-    let mut seen_data = false;
-    for (i, raw) in text.lines().enumerate() {
-        let n = i + 1;
-        let line = raw.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        if !seen_data && fields == names {
-            seen_data = true;
-            continue;
-        }
-        seen_data = true;
-        if fields.len() != CSV_FIELDS {
-            bail!(
-                "line {n}: expected {CSV_FIELDS} comma-separated fields ({CSV_HEADER}), found {}",
-                fields.len()
-            );
-        }
-        let mut v = [0.0; CSV_FIELDS];
-        for (k, f) in fields.iter().enumerate() {
-            v[k] = match f.parse::<f64>() {
-                Ok(x) if x.is_finite() => x,
-                Ok(_) => bail!("line {n}, field {}: {f:?} is not finite", names[k]),
-                Err(_) => bail!("line {n}, field {}: {f:?} is not a number", names[k]),
-            };
-        }
-        let s = TrajectorySample {
-            t: v[0],
-            eta: Vector6::from_column_slice(&v[1..7]),
-            nu: Vector6::from_column_slice(&v[7..13]),
-        };
-        if let Some(prev) = out.last() {
-            if s.t < prev.t {
-                bail!("line {n}: time {} is before the previous {}", s.t, prev.t);
-            }
-        }
-        out.push(s);
-    }
-    if out.is_empty() {
-        bail!("no samples (expected a {CSV_HEADER} header and one line per sample)");
-    }
-    Ok(out)
 }
 
 /// Per-axis error histories of a trajectory against a target.
@@ -586,36 +509,6 @@ mod tests {
         assert!((t.yaw - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
         assert!(parse_target("1,2,3").is_err());
         assert!(parse_target("1,2,3,x").is_err());
-    }
-
-    #[test]
-    fn csv_round_trips_and_names_bad_lines() {
-        let s = StateSample {
-            stamp: crate::control::Stamp(0),
-            eta: Vector6::new(1.0, 2.0, 3.0, 0.1, 0.2, -0.3),
-            nu: Vector6::new(0.5, 0.0, -0.5, 0.0, 0.01, 0.02),
-        };
-        let text = format!(
-            "{CSV_HEADER}\n{}\n\n# note\n{}\n",
-            csv_line(0.0, &s),
-            csv_line(0.02, &s)
-        );
-        let v = parse_trajectory(&text).unwrap();
-        assert_eq!(v.len(), 2);
-        assert_eq!(v[1].t, 0.02);
-        assert_eq!(v[0].eta, s.eta);
-        assert_eq!(v[0].nu, s.nu);
-        let bad = format!("{CSV_HEADER}\n{}\n1,2,3\n", csv_line(0.0, &s));
-        let e = format!("{:#}", parse_trajectory(&bad).unwrap_err());
-        assert!(e.contains("line 3") && e.contains("found 3"), "{e}");
-        let bad = format!("{}\n{}", csv_line(1.0, &s), csv_line(0.5, &s));
-        let e = format!("{:#}", parse_trajectory(&bad).unwrap_err());
-        assert!(e.contains("line 2"), "{e}");
-        let e = format!(
-            "{:#}",
-            parse_trajectory(&format!("{CSV_HEADER}\n")).unwrap_err()
-        );
-        assert!(e.contains("no samples"), "{e}");
     }
 
     #[test]

@@ -37,7 +37,6 @@ pub use telemetry::ids;
 
 use crate::contract::{self, Echo, WireCommand};
 use crate::control::{DelayMonitor, PdLaw, StateSample, Target, ThrustCommand};
-use crate::model::VehicleModel;
 use crate::params::{FailsafeAction, Params};
 use mavlink::dialects::common::*;
 use mavlink::MavHeader;
@@ -197,7 +196,7 @@ impl Vehicle {
         params: Params,
         gate: Box<dyn TargetGate>,
     ) -> Result<Self, crate::params::ParamsError> {
-        let model = VehicleModel::new(&params)?;
+        let model = params.model()?;
         let law = PdLaw::new(&params, model);
         let delay = DelayMonitor::new(params.delay, 1.0);
         let mut v = Self {

@@ -1,4 +1,4 @@
-//! The MAVLink parameter protocol over the registry of `crate::params::registry`:
+//! The MAVLink parameter protocol over the registry of `crate::registry`:
 //! PARAM_REQUEST_LIST, PARAM_REQUEST_READ (by name or index), PARAM_SET with its PARAM_VALUE echo,
 //! and the save path (MAV_CMD_PREFLIGHT_STORAGE).
 //!
@@ -11,9 +11,8 @@
 use super::{Completion, Dest, Request, TargetGate, Vehicle};
 use crate::certificate::cache_key;
 use crate::control::{DelayMonitor, PdLaw};
-use crate::model::VehicleModel;
-use crate::params::registry::{self, RegistryError};
 use crate::params::{Params, ParamsError};
+use crate::registry::{self, RegistryError};
 use mavlink::dialects::common::*;
 
 /// A PARAM_SET waiting for its certificate.
@@ -165,7 +164,7 @@ impl Vehicle {
     /// ground-station allow-list.
     fn apply_params(&mut self, new: Params) {
         if new.control != self.params.control {
-            match VehicleModel::new(&new) {
+            match new.model() {
                 Ok(model) => self.law = PdLaw::new(&new, model),
                 Err(e) => {
                     // Validated parameters always build a model; refuse rather than half-apply.

@@ -4,7 +4,7 @@
 
 use super::*;
 use crate::control::Stamp;
-use crate::params::registry;
+use crate::registry;
 
 struct NearGate;
 

@@ -1,8 +1,7 @@
 //! Writes the fuzzer's seed inputs (a flight with and without signing, and unsigned commands
 //! against a signing vehicle) into the directory given as the only argument.
 
-#[path = "../../../tests/proptest_harness/mod.rs"]
-mod harness;
+use rovbridge_testkit::harness;
 
 fn main() -> std::io::Result<()> {
     let dir = std::env::args()

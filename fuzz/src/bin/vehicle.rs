@@ -1,10 +1,9 @@
 //! AFL++ target: one input is a run of ground-station bytes, plant bytes and clock ticks
-//! (format in `tests/proptest_harness/mod.rs`), fed through the link's decoder and security
+//! (format in `rovbridge_testkit::harness`), fed through the link's decoder and security
 //! layer into a fresh `Vehicle`; the harness panics on any invariant violation, which AFL++
 //! records as a crash.
 
-#[path = "../../../tests/proptest_harness/mod.rs"]
-mod harness;
+use rovbridge_testkit::harness;
 
 fn main() {
     let params = harness::default_params(concat!(env!("CARGO_MANIFEST_DIR"), "/..").as_ref());

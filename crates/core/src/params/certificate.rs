@@ -1,8 +1,7 @@
 //! The `[certificate]` section: which formulation decides targets, how the plant bounds are
 //! widened, and explicit per-axis plant bounds for files with no physical vehicle behind them.
 
-use super::AXIS_NAMES;
-use crate::params::{finite, non_negative, positive, ParamsError};
+use super::{finite, non_negative, positive, ParamsError, AXIS_NAMES};
 use serde::{Deserialize, Serialize};
 
 /// Which certificate decides targets.
@@ -84,7 +83,7 @@ pub struct CertificateParams {
     pub dissipation: f64,
     /// Explicit per-axis plant bounds (e.g. the paper's normalised case).
     pub plant: PlantOverride,
-    /// Whether targets also need the coupled x-y-yaw certificate ([`super::coupled`]).
+    /// Whether targets also need the coupled x-y-yaw certificate (the coupled certificate).
     pub coupled: CoupledMode,
 }
 

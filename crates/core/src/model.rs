@@ -4,7 +4,8 @@
 //! Used by the control law (allocation, gravity compensation), the certificate (per-axis bounds)
 //! and the SITL plant (the full 6-DOF dynamics).
 
-use crate::params::{Params, ParamsError};
+use crate::axis::Axis;
+use crate::params::{ParamsError, ThrusterParams, VehicleParams};
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3, Vector6};
 
 /// Skew-symmetric cross-product matrix: `skew(a) b = a x b`.
@@ -95,9 +96,11 @@ pub struct VehicleModel {
 const HEADING_STEPS: usize = 1440;
 
 impl VehicleModel {
-    /// Builds the model and checks that the thrusters can be allocated.
-    pub fn new(params: &Params) -> Result<Self, ParamsError> {
-        let v = &params.vehicle;
+    /// Builds the model of a vehicle and its thrusters and checks that the thrusters can be
+    /// allocated. [`Params::model`] also checks the saturation box against it.
+    ///
+    /// [`Params::model`]: crate::params::Params::model
+    pub fn new(v: &VehicleParams, thrusters: &[ThrusterParams]) -> Result<Self, ParamsError> {
         let r_g = Vector3::from(v.cog);
         let mut m_rb = Matrix6::zeros();
         m_rb.fixed_view_mut::<3, 3>(0, 0)
@@ -114,11 +117,11 @@ impl VehicleModel {
             .try_inverse()
             .ok_or_else(|| ParamsError::invalid("vehicle", "inertia matrix M is singular"))?;
 
-        let n = params.thrusters.len();
+        let n = thrusters.len();
         let mut allocation = DMatrix::zeros(6, n);
         let mut max_forward = DVector::zeros(n);
         let mut max_reverse = DVector::zeros(n);
-        for (i, t) in params.thrusters.iter().enumerate() {
+        for (i, t) in thrusters.iter().enumerate() {
             let d = Vector3::from(t.direction);
             let r = Vector3::from(t.position);
             let moment = r.cross(&d);
@@ -150,7 +153,8 @@ impl VehicleModel {
             max_reverse,
         };
         // Every controlled body axis (X, Y, Z, N) must be reachable by the thrusters.
-        for (row, name) in [(0, "x"), (1, "y"), (2, "z"), (5, "yaw")] {
+        for axis in Axis::ALL {
+            let (row, name) = (axis.dof(), axis.name());
             let mut w = Vector6::zeros();
             w[row] = 1.0;
             let got = &model.allocation
@@ -318,17 +322,12 @@ impl VehicleModel {
 
     /// Per-axis inertia seen by the controller on x, y, z, yaw: rigid body plus added mass.
     pub fn axis_inertia(&self) -> [f64; 4] {
-        [
-            self.m[(0, 0)],
-            self.m[(1, 1)],
-            self.m[(2, 2)],
-            self.m[(5, 5)],
-        ]
+        Axis::ALL.map(|a| self.m[(a.dof(), a.dof())])
     }
 
     /// Per-axis (linear, quadratic) damping on x, y, z, yaw.
     pub fn axis_damping(&self) -> [(f64, f64); 4] {
-        [0, 1, 2, 5].map(|i| (self.d_lin[i], self.d_quad[i]))
+        Axis::ALL.map(|a| (self.d_lin[a.dof()], self.d_quad[a.dof()]))
     }
 }
 
@@ -337,8 +336,8 @@ mod tests {
     use super::*;
 
     fn bluerov2() -> VehicleModel {
-        let p = Params::load(concat!(env!("CARGO_MANIFEST_DIR"), "/params/bluerov2.toml")).unwrap();
-        VehicleModel::new(&p).unwrap()
+        let p = crate::params::Params::load(crate::params::repo_file("bluerov2.toml")).unwrap();
+        p.model().unwrap()
     }
 
     #[test]
@@ -376,7 +375,7 @@ mod tests {
         let w = Vector6::new(10.0, -5.0, 8.0, 0.0, 0.0, 1.0);
         let f = &m.allocation_pinv * DVector::from_column_slice(w.as_slice());
         let back = m.wrench(&f);
-        for i in [0, 1, 2, 5] {
+        for i in Axis::ALL.map(Axis::dof) {
             assert!((back[i] - w[i]).abs() < 1e-9);
         }
     }

@@ -212,8 +212,8 @@ mod tests {
     use crate::params::Params;
 
     fn model() -> VehicleModel {
-        let p = Params::load(concat!(env!("CARGO_MANIFEST_DIR"), "/params/bluerov2.toml")).unwrap();
-        VehicleModel::new(&p).unwrap()
+        let p = Params::load(crate::params::repo_file("bluerov2.toml")).unwrap();
+        p.model().unwrap()
     }
 
     #[test]

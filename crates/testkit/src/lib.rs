@@ -1,10 +1,18 @@
-//! Shared fixtures for process-level tests: the real binaries, real loopback sockets, a test
-//! ground station speaking MAVLink through the crate's own link layer. Every wait has a timeout.
-
-#![allow(dead_code)]
+//! Fixtures shared by rovbridge's tests, benchmarks and fuzz targets (`publish = false`):
+//! the real binaries, real loopback sockets, a test ground station speaking MAVLink through
+//! the crate's own link layer, and the project's Python environment. Every wait has a timeout.
+//!
+//! - [`lockstep`]: the real simulator and the real vehicle endpoint in one process;
+//! - [`flood`]: the ground-station flood of the flood test and benchmark;
+//! - [`harness`]: the byte-level vehicle rig of the property tests and the fuzzer;
+//! - [`python`]: the project-local Python environment made by `scripts/test`.
 
 pub mod flood;
+pub mod harness;
 pub mod lockstep;
+mod python;
+
+pub use python::{python, python_with};
 
 use mavlink::dialects::common::*;
 use rovbridge::link::{Encoder, Inbound, Link};
@@ -17,24 +25,35 @@ use tokio::process::{Child, Command};
 
 /// The repository root.
 pub fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// A binary of the workspace, from the profile directory of the running test or bench
+/// (`target/debug/deps/TEST` -> `target/debug/NAME`). `cargo test` does not build other
+/// packages' binaries, hence `cargo build --workspace` first (`scripts/test` does).
+fn workspace_bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("the test's own path");
+    let mut dir = exe.parent().expect("the test's directory").to_path_buf();
+    if dir.ends_with("deps") {
+        dir.pop();
+    }
+    let bin = dir.join(name);
+    assert!(
+        bin.exists(),
+        "{} missing: build the workspace first (`cargo build --workspace`, as scripts/test does)",
+        bin.display()
+    );
+    bin
 }
 
 /// The rovbridge binary under test.
 pub fn rovbridge_bin() -> PathBuf {
-    PathBuf::from(env!("CARGO_BIN_EXE_rovbridge"))
+    workspace_bin("rovbridge")
 }
 
-/// The rov-sitl binary, beside rovbridge. `cargo test` does not build another package's
-/// binaries, hence `cargo build --workspace` first (README, .ci/run).
+/// The rov-sitl binary, beside rovbridge.
 pub fn sitl_bin() -> PathBuf {
-    let bin = rovbridge_bin().with_file_name("rov-sitl");
-    assert!(
-        bin.exists(),
-        "{} missing: run `cargo build --workspace` before the tests",
-        bin.display()
-    );
-    bin
+    workspace_bin("rov-sitl")
 }
 
 /// The default parameter file.
@@ -480,11 +499,6 @@ pub fn sim_args(params: &Path, gcs: &str, extra: &[&str]) -> Vec<String> {
 pub async fn start_sim(gcs: &Gcs, extra: &[&str]) -> Proc {
     let args = sim_args(&default_params(), &gcs.addr(), extra);
     spawn_ready(&rovbridge_bin(), &args).await
-}
-
-/// The Python with pymavlink: `$ROVBRIDGE_PYTHON` (set by .ci/run) or `python3`.
-pub fn python() -> String {
-    std::env::var("ROVBRIDGE_PYTHON").unwrap_or_else(|_| "python3".into())
 }
 
 /// Runs a pymavlink script as the ground station of `rovbridge sim` (extra sim flags in

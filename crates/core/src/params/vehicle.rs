@@ -1,6 +1,6 @@
 //! The `[vehicle]` and `[[thrusters]]` sections: Fossen's model in his notation and sign convention.
 
-use super::{finite, non_negative, positive, ParamsError};
+use super::error::{finite, non_negative, positive, ParamsError};
 use serde::{Deserialize, Serialize};
 
 /// Rigid body, hydrodynamic derivatives and hydrostatics of the vehicle.

@@ -4,9 +4,6 @@ use super::{finite, non_negative, positive, ParamsError};
 use crate::model::VehicleModel;
 use serde::{Deserialize, Serialize};
 
-/// Names of the controlled axes, in the order every per-axis array uses.
-pub const AXIS_NAMES: [&str; 4] = ["x", "y", "z", "yaw"];
-
 /// Gains and saturation of the PD law `tau = sat(-k e - alpha e_dot) + g_bar` on x, y, z, yaw.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

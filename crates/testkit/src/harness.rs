@@ -1,5 +1,5 @@
-//! Shared by the property tests (`tests/proptest_vehicle.rs`) and the fuzz target
-//! (`fuzz/src/bin/vehicle.rs`): a [`Vehicle`] fed through the link's own [`FrameDecoder`] and
+//! The byte-level vehicle rig of the property tests (`tests/proptest_vehicle.rs`) and the fuzz
+//! target (`fuzz/src/bin/vehicle.rs`): a [`Vehicle`] fed through the link's own [`FrameDecoder`] and
 //! [`Security`] layer, exactly as the runner feeds it, with an invariant check after every
 //! message and every clock tick.
 //!
@@ -22,7 +22,6 @@
 //! 3 = ground-station bytes whose frames the harness signs with the key (a ground station
 //! that holds it).
 
-#![allow(dead_code)]
 #![allow(deprecated)]
 
 use mavlink::dialects::common::*;

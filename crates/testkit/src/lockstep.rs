@@ -2,9 +2,6 @@
 //! joined through real MAVLink frames (encode -> bytes -> decode) on a simulated clock. No
 //! sockets: the bridge's clock is the simulated one, so runs are exact and repeatable.
 
-// Shared by several test binaries and a bench; each uses only part of it.
-#![allow(dead_code)]
-
 use mavlink::dialects::common::MavMessage;
 use rov_sitl::sim::{LogEvent, VehicleSim};
 use rovbridge::link::{Encoder, FrameDecoder};
@@ -35,7 +32,7 @@ impl Loop {
             sim: VehicleSim::new(params).expect("sim"),
             bridge: Vehicle::new(params.clone(), Box::new(gate)).expect("vehicle"),
             enc: Encoder::new(SYSTEM_ID, PLANT_COMPONENT_ID),
-            model: rovbridge::model::VehicleModel::new(params).expect("model"),
+            model: params.model().expect("model"),
             dec: FrameDecoder::default(),
             log: Vec::new(),
             measured: Vec::new(),

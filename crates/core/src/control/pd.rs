@@ -1,6 +1,7 @@
 //! The PD law `tau = sat(-k (eta_s - X_d) - alpha eta_dot_s) + g_bar(eta_s)` on x, y, z, yaw.
 
 use super::StateSample;
+use crate::axis::Axis;
 use crate::model::{wrap_angle, VehicleModel};
 use crate::params::Params;
 use nalgebra::{DVector, Vector3, Vector6};
@@ -51,9 +52,6 @@ pub struct PdLaw {
     model: VehicleModel,
 }
 
-/// Indices of the controlled axes in eta / eta_dot.
-const AXES: [usize; 4] = [0, 1, 2, 5];
-
 impl PdLaw {
     /// Builds the law from validated parameters.
     pub fn new(params: &Params, model: VehicleModel) -> Self {
@@ -81,8 +79,9 @@ impl PdLaw {
         let e = target.error(&sample.eta);
         let eta_dot = sample.eta_dot();
         let mut tau = [0.0; 4];
-        for (i, &axis) in AXES.iter().enumerate() {
-            let sigma = -self.kp[i] * e[i] - self.kd[i] * eta_dot[axis];
+        for axis in Axis::ALL {
+            let i = axis.index();
+            let sigma = -self.kp[i] * e[i] - self.kd[i] * eta_dot[axis.dof()];
             tau[i] = sigma.clamp(-self.saturation[i], self.saturation[i]);
         }
         tau
@@ -127,8 +126,8 @@ mod tests {
     use crate::control::Stamp;
 
     fn law() -> PdLaw {
-        let p = Params::load(concat!(env!("CARGO_MANIFEST_DIR"), "/params/bluerov2.toml")).unwrap();
-        let m = VehicleModel::new(&p).unwrap();
+        let p = Params::load(crate::params::repo_file("bluerov2.toml")).unwrap();
+        let m = p.model().unwrap();
         PdLaw::new(&p, m)
     }
 

@@ -6,20 +6,25 @@
 //! allow-list (`[security]`). Every section denies unknown fields, and [`Params::validate`]
 //! names the field that is wrong.
 
+mod certificate;
 mod control;
+mod error;
 mod link;
-pub mod registry;
 mod sections;
 mod vehicle;
 
-pub use control::{ControlParams, DelayBounds, AXIS_NAMES};
+pub use crate::axis::AXIS_NAMES;
+pub use certificate::{CertificateParams, CoupledMode, Formulation, PlantOverride};
+pub use control::{ControlParams, DelayBounds};
+pub use error::ParamsError;
+pub(crate) use error::{finite, non_negative, positive};
 pub use sections::{FailsafeAction, FailsafeParams, SecurityParams, SitlParams, StreamParams};
 pub use vehicle::{ThrusterParams, VehicleParams};
 
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-pub use crate::certificate::CertificateParams;
+use crate::model::VehicleModel;
 pub use link::{
     parse_delay_spec, parse_directed, parse_directed_delay, parse_directed_probability,
     parse_probability, DelaySpec, Directed, LinkDirectionName, LinkDirectionParams,
@@ -56,45 +61,6 @@ pub struct Params {
     /// Which ground stations may change state (SYSID_MYGCS, SYSID_ENFORCE).
     #[serde(default)]
     pub security: SecurityParams,
-}
-
-/// A parameter file that could not be read, parsed or validated.
-#[derive(Debug, thiserror::Error)]
-pub enum ParamsError {
-    /// The file could not be read.
-    #[error("cannot read {path}: {source}")]
-    Io {
-        /// The file.
-        path: String,
-        /// Why.
-        source: std::io::Error,
-    },
-    /// The TOML is malformed or does not match the schema.
-    #[error("cannot parse {path}: {message}")]
-    Parse {
-        /// The file.
-        path: String,
-        /// The parser's message (with line and column).
-        message: String,
-    },
-    /// A value is out of range or inconsistent.
-    #[error("invalid parameter `{field}`: {reason}")]
-    Invalid {
-        /// Dotted path of the field, e.g. `control.kp[2]`.
-        field: String,
-        /// What is wrong with it.
-        reason: String,
-    },
-}
-
-impl ParamsError {
-    /// Shorthand for [`ParamsError::Invalid`].
-    pub fn invalid(field: impl Into<String>, reason: impl Into<String>) -> Self {
-        Self::Invalid {
-            field: field.into(),
-            reason: reason.into(),
-        }
-    }
 }
 
 impl Params {
@@ -145,58 +111,33 @@ impl Params {
         self.failsafe.validate()?;
         self.streams.validate()?;
         self.security.validate()?;
-        let model = crate::model::VehicleModel::new(self)?;
+        self.model().map(|_| ())
+    }
+
+    /// The vehicle model of these parameters, with the saturation box checked against it (the
+    /// box plus the gravity compensation must be attainable by the thrusters at every heading).
+    pub fn model(&self) -> Result<VehicleModel, ParamsError> {
+        let model = VehicleModel::new(&self.vehicle, &self.thrusters)?;
         model.check_saturation_box(&self.control.saturation_box(&model))?;
-        Ok(())
+        Ok(model)
     }
 }
 
-/// Checks that `x` is finite, naming `field` if not.
-pub(crate) fn finite(field: &str, x: f64) -> Result<f64, ParamsError> {
-    if x.is_finite() {
-        Ok(x)
-    } else {
-        Err(ParamsError::invalid(
-            field,
-            format!("must be finite, got {x}"),
-        ))
-    }
-}
-
-/// Checks that `x` is finite and strictly positive.
-pub(crate) fn positive(field: &str, x: f64) -> Result<f64, ParamsError> {
-    if finite(field, x)? > 0.0 {
-        Ok(x)
-    } else {
-        Err(ParamsError::invalid(field, format!("must be > 0, got {x}")))
-    }
-}
-
-/// Checks that `x` is finite and not negative.
-pub(crate) fn non_negative(field: &str, x: f64) -> Result<f64, ParamsError> {
-    if finite(field, x)? >= 0.0 {
-        Ok(x)
-    } else {
-        Err(ParamsError::invalid(
-            field,
-            format!("must be >= 0, got {x}"),
-        ))
-    }
+/// A file of the repository's `params/` folder, for tests.
+#[cfg(test)]
+pub(crate) fn repo_file(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../params")
+        .join(name)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn repo_file(name: &str) -> std::path::PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("params")
-            .join(name)
-    }
-
     #[test]
     fn every_file_in_params_loads_and_validates() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("params");
+        let dir = repo_file("");
         let mut n = 0;
         for entry in std::fs::read_dir(dir).unwrap() {
             let path = entry.unwrap().path();

@@ -1,0 +1,335 @@
+//! The MAVLink parameter registry: ArduPilot-style names (at most 16 characters) bound to fields
+//! of [`Params`], with their MAVLink types. The table names each parameter and its TOML field
+//! once ([`registry!`] below); reading, writing, `.parm` files and saving back into the TOML file
+//! ([`files`]) are all derived from it.
+//!
+//! The index of a parameter is its place in [`table`]; the count is the table's length. Values
+//! travel as `f32` (MAVLink's "C cast" convention that ArduPilot, pymavlink and MAVProxy use).
+
+mod field;
+mod files;
+
+pub use files::{apply_all, export_parm, parse_parm, save_into_toml};
+
+use crate::params::{Params, ParamsError};
+use field::{kind_of, saturation, Field};
+use mavlink::dialects::common::MavParamType;
+
+/// Where a parameter lives in the TOML file: section, key and (for arrays) the element.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TomlPath {
+    /// Top-level table, e.g. `control`.
+    pub section: &'static str,
+    /// Key inside it, e.g. `kp`.
+    pub key: &'static str,
+    /// Element of an array value.
+    pub index: Option<usize>,
+}
+
+impl TomlPath {
+    /// The dotted path as validation errors name fields, e.g. `control.kp[0]`.
+    pub fn dotted(&self) -> String {
+        match self.index {
+            Some(i) => format!("{}.{}[{i}]", self.section, self.key),
+            None => format!("{}.{}", self.section, self.key),
+        }
+    }
+}
+
+/// One parameter: its name, type, where it lives and how to read and write it.
+pub struct ParamDef {
+    /// ArduPilot-style name, at most 16 characters.
+    pub name: &'static str,
+    /// The MAVLink type announced in PARAM_VALUE.
+    pub kind: MavParamType,
+    /// Whether the DOA certificate depends on it (a change must be re-certified).
+    pub certified: bool,
+    /// The TOML field.
+    pub path: TomlPath,
+    /// One line for `.parm` files and tools.
+    pub doc: &'static str,
+    get: fn(&Params) -> f64,
+    set: fn(&mut Params, f64) -> Result<(), ParamsError>,
+}
+
+impl ParamDef {
+    /// The value in `params`.
+    pub fn get(&self, params: &Params) -> f64 {
+        (self.get)(params)
+    }
+
+    /// Sets the value in `params` (this field's own checks only; [`with_value`] validates the
+    /// whole).
+    fn set(&self, params: &mut Params, value: f64) -> Result<(), ParamsError> {
+        (self.set)(params, value)
+    }
+}
+
+/// Why a parameter could not be set, read or saved.
+#[derive(Debug, thiserror::Error)]
+pub enum RegistryError {
+    /// No parameter has this name.
+    #[error("unknown parameter {0}")]
+    Unknown(String),
+    /// The value is not acceptable for the parameter or breaks validation.
+    #[error("{name}: {source}")]
+    Invalid {
+        /// The parameter.
+        name: String,
+        /// What validation said.
+        source: ParamsError,
+    },
+    /// A `.parm` line could not be read.
+    #[error("line {line}: {reason}")]
+    Parm {
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The TOML file could not be parsed or rewritten.
+    #[error("TOML: {0}")]
+    Toml(String),
+}
+
+/// The table: `NAME, certified, section.key[index], "doc";` per parameter, in index order.
+/// The field's Rust type gives the MAVLink type and the conversion ([`Field`]); `=> accessor`
+/// names a module of `get`/`set` functions for a field that is not stored as such (the
+/// saturation box, derived from the model when the file leaves it out).
+macro_rules! registry {
+    ($( $name:literal, $cert:literal, $section:ident . $key:ident $([$idx:literal])?
+        $(=> $via:ident)?, $doc:literal; )*) => {
+        static TABLE: &[ParamDef] = &[ $( registry!(@def $name, $cert, $section . $key
+            $([$idx])? $(=> $via)?, $doc) ),* ];
+    };
+    (@def $name:literal, $cert:literal, $section:ident . $key:ident [$idx:literal] => $via:ident,
+     $doc:literal) => {
+        ParamDef {
+            name: $name,
+            kind: $via::KIND,
+            certified: $cert,
+            path: TomlPath { section: stringify!($section), key: stringify!($key), index: Some($idx) },
+            doc: $doc,
+            get: |p| $via::get(p, $idx),
+            set: |p, v| $via::set(p, $idx, v),
+        }
+    };
+    (@def $name:literal, $cert:literal, $section:ident . $key:ident $([$idx:literal])?,
+     $doc:literal) => {
+        ParamDef {
+            name: $name,
+            kind: kind_of(|p: &Params| &p.$section.$key $([$idx])?),
+            certified: $cert,
+            path: TomlPath {
+                section: stringify!($section),
+                key: stringify!($key),
+                index: registry!(@index $($idx)?),
+            },
+            doc: $doc,
+            get: |p| p.$section.$key $([$idx])? .read(),
+            set: |p, v| {
+                let path = TomlPath {
+                    section: stringify!($section),
+                    key: stringify!($key),
+                    index: registry!(@index $($idx)?),
+                };
+                p.$section.$key $([$idx])? .write(v, &path.dotted())
+            },
+        }
+    };
+    (@index $idx:literal) => { Some($idx) };
+    (@index) => { None };
+}
+
+registry! {
+    "PD_KP_X", true, control.kp[0], "PD gain k, x (N/m)";
+    "PD_KP_Y", true, control.kp[1], "PD gain k, y (N/m)";
+    "PD_KP_Z", true, control.kp[2], "PD gain k, z (N/m)";
+    "PD_KP_YAW", true, control.kp[3], "PD gain k, yaw (N m/rad)";
+    "PD_KD_X", true, control.kd[0], "PD gain alpha, x (N s/m)";
+    "PD_KD_Y", true, control.kd[1], "PD gain alpha, y (N s/m)";
+    "PD_KD_Z", true, control.kd[2], "PD gain alpha, z (N s/m)";
+    "PD_KD_YAW", true, control.kd[3], "PD gain alpha, yaw (N m s/rad)";
+    "SAT_X", true, control.saturation[0] => saturation, "Saturation of the PD term, x (N)";
+    "SAT_Y", true, control.saturation[1] => saturation, "Saturation of the PD term, y (N)";
+    "SAT_Z", true, control.saturation[2] => saturation, "Saturation of the PD term, z (N)";
+    "SAT_YAW", true, control.saturation[3] => saturation, "Saturation of the PD term, yaw (N m)";
+    "DLY_D1", true, delay.d1, "Smallest round-trip delay d1 (s)";
+    "DLY_D2", true, delay.d2, "Largest round-trip delay d2 (s)";
+    "DLY_MU1", true, delay.mu1, "Smallest delay rate mu1 (s/s)";
+    "DLY_MU2", true, delay.mu2, "Largest delay rate mu2 (s/s)";
+    "FS_GCS_ENABLE", false, failsafe.gcs_action,
+        "GCS failsafe: 0 off, 1 warn, 2 disarm, 3 hold, 4 surface";
+    "FS_GCS_TIMEOUT", false, failsafe.gcs_timeout, "GCS heartbeat timeout (s)";
+    "FS_DLY_ENABLE", false, failsafe.delay_action,
+        "Delay failsafe: 0 off, 1 warn, 2 disarm, 3 hold, 4 surface";
+    "FS_DLY_GRACE", false, failsafe.delay_grace,
+        "Delay out of bounds this long (s) before the action";
+    "FS_DLY_CLEAR", false, failsafe.delay_clear, "Delay within bounds this long (s) to clear";
+    "FS_PLANT_TIMEOUT", false, failsafe.plant_timeout,
+        "No vehicle state this long (s): plant link lost";
+    "SR0_EXTRA1", false, streams.attitude_hz, "ATTITUDE, VFR_HUD rate (Hz)";
+    "SR0_POSITION", false, streams.position_hz,
+        "LOCAL_POSITION_NED, GLOBAL_POSITION_INT rate (Hz)";
+    "SR0_EXT_STAT", false, streams.status_hz, "SYS_STATUS and status messages rate (Hz)";
+    "SR0_TARGET", false, streams.target_hz, "POSITION_TARGET_* echo rate (Hz)";
+    "SR0_DELAY", false, streams.delay_hz, "NAMED_VALUE_FLOAT delay figures rate (Hz)";
+    "SYSID_MYGCS", false, security.my_gcs,
+        "Ground station system id (1..255): the one allowed while SYSID_ENFORCE is 1";
+    "SYSID_ENFORCE", false, security.enforce,
+        "1: only SYSID_MYGCS (and [security] allow_gcs) may change state; 0: any system";
+}
+
+/// Every parameter, in index order.
+pub fn table() -> &'static [ParamDef] {
+    TABLE
+}
+
+/// The parameter called `name` (exact, case-sensitive as ArduPilot) and its index.
+pub fn find(name: &str) -> Option<(usize, &'static ParamDef)> {
+    TABLE.iter().enumerate().find(|(_, d)| d.name == name)
+}
+
+/// Rounds a value that arrived as `f32` to the shortest decimal that reads back as the same
+/// `f32`, so that 0.1 is stored as 0.1 and not as 0.10000000149011612.
+pub fn from_wire(v: f32) -> f64 {
+    format!("{v}").parse().unwrap_or(f64::from(v))
+}
+
+/// A copy of `params` with `name` set to `value`, validated as a whole. The original is not
+/// touched: on error nothing changes.
+pub fn with_value(params: &Params, name: &str, value: f64) -> Result<Params, RegistryError> {
+    let (_, def) = find(name).ok_or_else(|| RegistryError::Unknown(name.to_string()))?;
+    let invalid = |source| RegistryError::Invalid {
+        name: name.to_string(),
+        source,
+    };
+    if !value.is_finite() {
+        return Err(invalid(ParamsError::invalid(
+            name,
+            format!("must be finite, got {value}"),
+        )));
+    }
+    let mut p = params.clone();
+    def.set(&mut p, value).map_err(invalid)?;
+    p.validate().map_err(invalid)?;
+    Ok(p)
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    pub(crate) fn bluerov2_text() -> String {
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/params/bluerov2.toml"))
+            .unwrap()
+    }
+
+    pub(crate) fn bluerov2() -> Params {
+        Params::from_toml_str(&bluerov2_text()).unwrap()
+    }
+
+    #[test]
+    fn names_are_unique_and_fit_sixteen_characters() {
+        for (i, d) in table().iter().enumerate() {
+            assert!(d.name.len() <= 16, "{}", d.name);
+            assert_eq!(find(d.name).unwrap().0, i);
+            assert!(d.get(&bluerov2()).is_finite(), "{}", d.name);
+        }
+    }
+
+    #[test]
+    fn every_path_names_the_field_its_accessors_read() {
+        // The value at each parameter's TOML path, in the file serde writes, is the value its
+        // getter reads: the path and the accessors come from the same tokens of the table.
+        let p = bluerov2();
+        let mut q = p.clone();
+        q.control.saturation = Some([11.0, 12.0, 13.0, 1.5]);
+        for p in [p, q] {
+            let doc: toml::Table = toml::from_str(&toml::to_string(&p).unwrap()).unwrap();
+            for d in table() {
+                let TomlPath {
+                    section,
+                    key,
+                    index,
+                } = d.path;
+                let Some(value) = doc.get(section).and_then(|s| s.get(key)) else {
+                    assert!(p.control.saturation.is_none(), "{} has no field", d.name);
+                    continue;
+                };
+                let value = match index {
+                    Some(i) => &value.as_array().unwrap()[i],
+                    None => value,
+                };
+                let number = match value {
+                    toml::Value::Float(x) => *x,
+                    toml::Value::Integer(i) => *i as f64,
+                    toml::Value::Boolean(b) => f64::from(u8::from(*b)),
+                    toml::Value::String(_) => d.get(&p), // an action, by name
+                    other => panic!("{}: {other:?}", d.name),
+                };
+                assert_eq!(number, d.get(&p), "{} at {}", d.name, d.path.dotted());
+            }
+        }
+    }
+
+    #[test]
+    fn set_validates_and_leaves_the_original_alone() {
+        let p = bluerov2();
+        let q = with_value(&p, "PD_KP_X", 55.0).unwrap();
+        assert_eq!(q.control.kp[0], 55.0);
+        assert_eq!(p.control.kp[0], 60.0);
+        let e = with_value(&p, "PD_KP_X", -1.0).unwrap_err().to_string();
+        assert!(e.contains("control.kp[0]"), "{e}");
+        let e = with_value(&p, "FS_GCS_ENABLE", 7.0)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("0..4"), "{e}");
+        let e = with_value(&p, "DLY_MU2", 1.5).unwrap_err().to_string();
+        assert!(e.contains("delay.mu2"), "{e}");
+        assert!(matches!(
+            with_value(&p, "NO_SUCH", 1.0),
+            Err(RegistryError::Unknown(_))
+        ));
+        assert!(with_value(&p, "SAT_X", f64::NAN).is_err());
+    }
+
+    #[test]
+    fn sysid_params_take_integers_in_range_only() {
+        let p = bluerov2();
+        let q = with_value(&p, "SYSID_MYGCS", 42.0).unwrap();
+        let q = with_value(&q, "SYSID_ENFORCE", 1.0).unwrap();
+        assert_eq!(q.security.allowed_gcs(), Some([42].into_iter().collect()));
+        assert_eq!(p.security.allowed_gcs(), None, "off by default");
+        for (name, bad) in [
+            ("SYSID_MYGCS", 0.0),
+            ("SYSID_MYGCS", 256.0),
+            ("SYSID_MYGCS", 2.5),
+            ("SYSID_MYGCS", -1.0),
+            ("SYSID_ENFORCE", 2.0),
+            ("SYSID_ENFORCE", 0.5),
+        ] {
+            let e = with_value(&p, name, bad).unwrap_err().to_string();
+            assert!(e.contains("must be an integer"), "{name} = {bad}: {e}");
+        }
+        // The list of further stations comes from the file only, and 0 is refused there.
+        let text = bluerov2_text()
+            .replacen("enforce = false", "enforce = true", 1)
+            .replacen("allow_gcs = []", "allow_gcs = [254, 7]", 1);
+        let r = Params::from_toml_str(&text).unwrap();
+        assert_eq!(
+            r.security.allowed_gcs(),
+            Some([255, 254, 7].into_iter().collect())
+        );
+        let e = Params::from_toml_str(&text.replace("[254, 7]", "[254, 0]"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("security.allow_gcs[1]"), "{e}");
+    }
+
+    #[test]
+    fn wire_values_are_rounded_to_their_f32_decimal() {
+        assert_eq!(from_wire(0.1), 0.1);
+        assert_eq!(from_wire(55.0), 55.0);
+    }
+}
