@@ -196,12 +196,16 @@ fn normalised_paper_case_with_kappa_min_1_is_not_certified() {
         assert!(!c.certified, "{f}");
         for a in &c.axes {
             assert_eq!(a.plant.mass, [1.0, 2.0]);
-            assert!(
-                matches!(a.status, AxisStatus::Infeasible { .. }),
-                "{f} {}: {:?}",
-                a.axis,
-                a.status
-            );
+            // No certificate found: an infeasibility proof, or (this close to the boundary, and
+            // depending on the BLAS kernels and thread count the rounding comes from) clarabel
+            // stopping with NumericalError. Seen both on the same machine with
+            // OPENBLAS_NUM_THREADS=1 and 2. Never a solution.
+            let refused = match &a.status {
+                AxisStatus::Infeasible { .. } => true,
+                AxisStatus::SolverFailed { solver_status } => solver_status == "NumericalError",
+                _ => false,
+            };
+            assert!(refused, "{f} {}: {:?}", a.axis, a.status);
         }
     }
 }
