@@ -122,7 +122,7 @@ pub async fn run_with(
                     }
                     vehicle.handle_plant(start.elapsed(), &m.header, &m.message)
                 }
-                Err(e) => transient(e)?,
+                Err(e) => stop_if_fatal(e)?,
             },
             m = gcs.rx.recv() => match m {
                 Ok(m) => {
@@ -131,7 +131,7 @@ pub async fn run_with(
                     }
                     vehicle.handle_gcs(start.elapsed(), &m.header, &m.message)
                 }
-                Err(e) => transient(e)?,
+                Err(e) => stop_if_fatal(e)?,
             },
             Some(done) = done_rx.recv() => vehicle.complete(done),
             _ = tick.tick() => vehicle.tick(start.elapsed()),
@@ -266,14 +266,11 @@ pub fn save(path: &Path, params: &Params) -> Result<Vec<String>, String> {
     Ok(changed.into_iter().map(String::from).collect())
 }
 
-/// UDP errors are transient (the socket stays usable); a closed serial device is not.
-fn transient(e: LinkError) -> Result<(), LinkError> {
-    match e {
-        LinkError::Closed(_) => Err(e),
-        LinkError::Io { ref addr, .. } if addr.starts_with("serial") => Err(e),
-        other => {
-            tracing::warn!(cause = %other, "link error");
-            Ok(())
-        }
+/// A fatal link error ends the run ([`LinkError::is_fatal`]); a transient one is logged.
+fn stop_if_fatal(e: LinkError) -> Result<(), LinkError> {
+    if e.is_fatal() {
+        return Err(e);
     }
+    tracing::warn!(cause = %e, "link error");
+    Ok(())
 }

@@ -52,9 +52,17 @@ pub enum LinkError {
         "bad link address `{0}`: expected udpin:HOST:PORT, udpout:HOST:PORT or serial:PORT:BAUD"
     )]
     BadAddress(String),
-    /// Opening or using the link failed.
+    /// Opening or using a UDP link failed; the socket stays usable (transient).
     #[error("link {addr}: {source}")]
     Io {
+        /// The link.
+        addr: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// Opening or using a serial device failed; it does not come back by itself.
+    #[error("link {addr}: {source}")]
+    Device {
         /// The link.
         addr: String,
         /// The I/O error.
@@ -63,6 +71,17 @@ pub enum LinkError {
     /// The link was closed (serial device gone, task ended).
     #[error("link {0} closed")]
     Closed(String),
+}
+
+impl LinkError {
+    /// Whether the link is gone for good (a run on it must end), by kind: a bad address, a
+    /// serial device that failed, a closed link. A UDP error is transient.
+    pub fn is_fatal(&self) -> bool {
+        match self {
+            Self::BadAddress(_) | Self::Device { .. } | Self::Closed(_) => true,
+            Self::Io { .. } => false,
+        }
+    }
 }
 
 impl FromStr for LinkAddr {

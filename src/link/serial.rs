@@ -53,7 +53,7 @@ impl SerialRx {
                     return Err(LinkError::Closed(self.name.clone()))
                 }
                 Err(MessageReadError::Io(source)) => {
-                    return Err(LinkError::Io {
+                    return Err(LinkError::Device {
                         addr: self.name.clone(),
                         source,
                     })
@@ -67,7 +67,7 @@ pub(super) fn open(port: &str, baud: u32) -> Result<Link, LinkError> {
     let name = format!("serial:{port}:{baud}");
     let stream = tokio_serial::new(port, baud)
         .open_native_async()
-        .map_err(|e| LinkError::Io {
+        .map_err(|e| LinkError::Device {
             addr: name.clone(),
             source: std::io::Error::other(e.to_string()),
         })?;
