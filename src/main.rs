@@ -119,11 +119,11 @@ fn load(path: &PathBuf) -> anyhow::Result<Params> {
 async fn run(a: RunArgs) -> anyhow::Result<()> {
     let params = load(&a.common.params)?;
     let vehicle = make_vehicle(params, &a.common)?;
+    let services = services(&a.common)?;
     let gcs = Link::open(&a.common.gcs).await?;
-    let gcs = secure_gcs(gcs, &a.common, &vehicle)?;
+    let gcs = secure_gcs(gcs, &a.common, services.allow_list_of(&vehicle))?;
     let plant = Link::open(&a.plant).await?;
     println!("rovbridge ready gcs={} plant={}", gcs.local, plant.local);
-    let services = services(&a.common)?;
     rovbridge::runner::run_with(
         vehicle,
         gcs,
@@ -163,7 +163,8 @@ async fn sim(a: SimArgs) -> anyhow::Result<()> {
         }
         None => (Link::open(&a.common.gcs).await?, None),
     };
-    let gcs = secure_gcs(gcs, &a.common, &vehicle)?;
+    let services = services(&a.common)?;
+    let gcs = secure_gcs(gcs, &a.common, services.allow_list_of(&vehicle))?;
     println!("rovbridge ready gcs={} plant={}", gcs.local, plant.local);
     let demo_done = async {
         match demo {
@@ -196,7 +197,6 @@ async fn sim(a: SimArgs) -> anyhow::Result<()> {
         let r = stop.await;
         let _ = tx.send(r);
     };
-    let services = services(&a.common)?;
     rovbridge::runner::run_with(vehicle, gcs, plant, services, stop).await?;
     match rx.await.ok().flatten() {
         Some(Ok(status)) => anyhow::bail!("rov-sitl exited unexpectedly: {status}"),
@@ -222,7 +222,11 @@ async fn sim(a: SimArgs) -> anyhow::Result<()> {
 
 /// Puts the signing key, its file and the vehicle's allow-list on the ground-station link (the
 /// key is never logged).
-fn secure_gcs(mut gcs: Link, a: &CommonArgs, vehicle: &Vehicle) -> anyhow::Result<Link> {
+fn secure_gcs(
+    mut gcs: Link,
+    a: &CommonArgs,
+    allowed_gcs: rovbridge::link::AllowList,
+) -> anyhow::Result<Link> {
     use rovbridge::link::security::default_key_file;
     use rovbridge::link::{Security, SecurityConfig, SigningKey};
     let (key, key_file) = match &a.signing_key {
@@ -232,7 +236,6 @@ fn secure_gcs(mut gcs: Link, a: &CommonArgs, vehicle: &Vehicle) -> anyhow::Resul
             (SigningKey::from_file_if_exists(&file)?, file)
         }
     };
-    let allowed_gcs = vehicle.allowed_gcs();
     tracing::info!(
         signing = key.is_some(),
         key_file = %key_file.display(),

@@ -4,23 +4,26 @@
 //!
 //! What the vehicle asks for that takes longer than a control cycle ([`Request`]: solving a
 //! certificate, writing the parameter file) runs on tokio's blocking pool; its outcome comes back
-//! through a channel as a [`Completion`], so the loop itself never waits on it. The ground-station
-//! link can be recorded to a tlog ([`Services::tlog`]).
+//! through a channel as a [`Completion`], so the loop itself never waits on it. The vehicle's
+//! [`Effect`]s are carried out here: the ground-station allow-list is published to the links'
+//! security layers ([`Services::allow_list`]). The ground-station link can be recorded to a tlog
+//! ([`Services::tlog`]).
 
 use crate::certificate::certify;
 use crate::link::tlog::Tlog;
-use crate::link::{Encoder, Link, LinkError};
+use crate::link::{AllowList, Encoder, Link, LinkError};
 use crate::params::{registry, Params};
 use crate::vehicle::{
-    cache_dir, CertificateGate, Completion, Dest, Request, TargetGate, Vehicle, COMPONENT_ID,
-    PLANT_COMPONENT_ID, SYSTEM_ID,
+    cache_dir, CertificateGate, Completion, Dest, Effect, Request, TargetGate, Vehicle,
+    COMPONENT_ID, PLANT_COMPONENT_ID, SYSTEM_ID,
 };
 use mavlink::dialects::common::MavMessage;
+use std::collections::BTreeSet;
 use std::future::Future;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
-use tokio::sync::mpsc;
+use tokio::sync::{mpsc, watch};
 use tokio::time::{Instant, MissedTickBehavior};
 
 /// Period of the vehicle's clock tick (streams, failsafes).
@@ -39,6 +42,9 @@ pub struct Services {
     pub tlog: Option<Tlog>,
     /// Writes each control step's latency here at shutdown ([`StepLog`]).
     pub step_log: Option<PathBuf>,
+    /// The ground-station allow-list in force, for the links' security layers
+    /// ([`Services::allow_list_of`]); the runner publishes every [`Effect::AllowList`] here.
+    pub allow_list: watch::Sender<Option<BTreeSet<u8>>>,
 }
 
 impl Default for Services {
@@ -57,6 +63,7 @@ impl Default for Services {
             params_file: None,
             tlog: None,
             step_log: None,
+            allow_list: watch::Sender::new(None),
         }
     }
 }
@@ -72,7 +79,17 @@ impl Services {
             params_file: Some(path.to_path_buf()),
             tlog: None,
             step_log: None,
+            allow_list: watch::Sender::new(None),
         }
+    }
+
+    /// Publishes `vehicle`'s allow-list in force and returns it for a link's
+    /// [`SecurityConfig::allowed_gcs`]; it follows the vehicle's changes while the runner runs.
+    ///
+    /// [`SecurityConfig::allowed_gcs`]: crate::link::SecurityConfig::allowed_gcs
+    pub fn allow_list_of(&self, vehicle: &Vehicle) -> AllowList {
+        self.allow_list.send_replace(vehicle.allowed_gcs().cloned());
+        self.allow_list.subscribe()
     }
 }
 
@@ -95,6 +112,9 @@ pub async fn run_with(
     shutdown: impl Future<Output = ()>,
 ) -> Result<(), LinkError> {
     let start = Instant::now();
+    services
+        .allow_list
+        .send_replace(vehicle.allowed_gcs().cloned());
     if let Ok(unix) = SystemTime::now().duration_since(UNIX_EPOCH) {
         vehicle.set_unix_epoch(unix);
     }
@@ -160,6 +180,13 @@ pub async fn run_with(
         }
         for req in vehicle.take_requests() {
             spawn_request(req, &services, done_tx.clone());
+        }
+        for effect in vehicle.take_effects() {
+            match effect {
+                Effect::AllowList(ids) => {
+                    services.allow_list.send_replace(ids);
+                }
+            }
         }
     }
     if let Some(log) = services.tlog {

@@ -98,7 +98,11 @@ fn delay_above_d2_raises_refuses_acts_and_clears() {
         position: nalgebra::Vector3::new(2.0, 2.0, 0.5),
         yaw: 0.0,
     };
-    let refusal = l.bridge.propose_target(far, "test").unwrap_err();
+    let refusal = l
+        .bridge
+        .propose_target(far, "test")
+        .unwrap_err()
+        .to_string();
     assert!(refusal.contains("d2"), "{refusal}");
     let t = l.now() + 1.5;
     l.run_until(t, |_| false);

@@ -95,7 +95,11 @@ fn plant_link_lost_refuses_targets_and_the_vehicle_zeroes_thrust() {
             .tick(Duration::from_nanos(silent_from) + Duration::from_millis(100 * k));
     }
     assert!(l.bridge.in_failsafe(), "plant link loss not detected");
-    let refusal = l.bridge.propose_target(target(2.0), "test").unwrap_err();
+    let refusal = l
+        .bridge
+        .propose_target(target(2.0), "test")
+        .unwrap_err()
+        .to_string();
     assert!(refusal.contains("plant link lost"), "{refusal}");
     l.bridge.drain().for_each(drop);
     // Samples again: the failsafes clear (the delay one after `delay_clear` inside its bounds,

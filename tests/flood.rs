@@ -20,7 +20,7 @@ use common::*;
 use mavlink::dialects::common::*;
 use rovbridge::control::{Stamp, StateSample};
 use rovbridge::link::{Encoder, Link, LinkStats};
-use rovbridge::vehicle::{GateQuery, TargetGate, Vehicle};
+use rovbridge::vehicle::{GateDecision, GateQuery, TargetGate, Vehicle};
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -119,7 +119,7 @@ async fn flood_during_a_flight_keeps_target_and_heartbeat() {
 struct AcceptGate;
 
 impl TargetGate for AcceptGate {
-    fn decide(&self, _q: &GateQuery) -> Result<String, String> {
+    fn decide(&self, _q: &GateQuery) -> GateDecision {
         Ok("accepted".into())
     }
 }

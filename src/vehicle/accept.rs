@@ -1,10 +1,15 @@
 //! The single target-acceptance point. Every position target — SET_POSITION_TARGET_*, a mode's
 //! hold or surface target, a mission item, DO_REPOSITION — is decided here, with the same
 //! preconditions and the same certificate check, and the outcome is always said.
+//!
+//! The target in force is a private field of [`Acceptance`], written only by a decision that
+//! accepted it, by a failsafe's override, and by [`Acceptance::stand_by`] where nothing is flown.
 
-use super::{Dest, Vehicle};
-use crate::control::Target;
+use super::decision::{GateAcceptance, GateDecision, TargetRefusal};
+use super::Vehicle;
+use crate::control::{StateSample, Target, Violation};
 use mavlink::dialects::common::MavSeverity;
+use std::fmt;
 
 /// What the certificate is asked about a target: the state relative to it, and the link.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,24 +26,115 @@ pub struct GateQuery {
 
 /// Decides whether a target may be flown from the current state (the DOA certificate).
 pub trait TargetGate: Send {
-    /// `Ok(figure)` to accept (the figure is reported), `Err(reason)` to refuse.
-    fn decide(&self, query: &GateQuery) -> Result<String, String>;
+    /// Accepted (with the figure to report) or refused (with the reason).
+    fn decide(&self, query: &GateQuery) -> GateDecision;
+}
+
+/// What the vehicle knows when a target is proposed.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Conditions {
+    /// The plant-link failsafe is active.
+    pub plant_lost: bool,
+    /// The latest state, if fresh.
+    pub state: Option<StateSample>,
+    /// The bound the delay failsafe latched on, if it is active.
+    pub delay_failsafe: Option<Violation>,
+    /// Measured round-trip delay (s).
+    pub delay: Option<f64>,
+    /// Measured delay rate (s/s).
+    pub delay_rate: Option<f64>,
+}
+
+/// The gate that decides targets and the target in force.
+pub(super) struct Acceptance {
+    gate: Box<dyn TargetGate>,
+    target: Option<Target>,
+}
+
+impl Acceptance {
+    /// No target yet; `gate` decides.
+    pub(super) fn new(gate: Box<dyn TargetGate>) -> Self {
+        Self { gate, target: None }
+    }
+
+    /// The target in force.
+    pub(super) fn target(&self) -> Option<Target> {
+        self.target
+    }
+
+    /// Puts a re-certified gate in force; the target stays.
+    pub(super) fn replace_gate(&mut self, gate: Box<dyn TargetGate>) {
+        self.gate = gate;
+    }
+
+    /// Decides `target` under `now`; an accepted target is in force at once, a refused one
+    /// changes nothing.
+    pub(super) fn decide(
+        &mut self,
+        target: Target,
+        now: &Conditions,
+    ) -> Result<GateAcceptance, TargetRefusal> {
+        let accepted = self.judge(&target, now)?;
+        self.target = Some(target);
+        Ok(accepted)
+    }
+
+    /// A failsafe's target (or none), in force without the gate: safety actions are the way
+    /// out when the certificate's assumptions no longer hold.
+    pub(super) fn override_by_failsafe(&mut self, target: Option<Target>) {
+        self.target = target;
+    }
+
+    /// A target that is not flown, without the gate: none for a mode without position control,
+    /// or the target a position mode entered while disarmed keeps until arming decides it.
+    /// Returns the target it replaces.
+    pub(super) fn stand_by(&mut self, target: Option<Target>) -> Option<Target> {
+        std::mem::replace(&mut self.target, target)
+    }
+
+    fn judge(&self, target: &Target, now: &Conditions) -> Result<GateAcceptance, TargetRefusal> {
+        if !target.position.iter().all(|x| x.is_finite()) || !target.yaw.is_finite() {
+            return Err(TargetRefusal::NonFinite);
+        }
+        if now.plant_lost {
+            return Err(TargetRefusal::PlantLinkLost);
+        }
+        let Some(state) = now.state else {
+            return Err(TargetRefusal::NoFreshState);
+        };
+        if let Some(v) = now.delay_failsafe {
+            return Err(TargetRefusal::DelayFailsafe(v));
+        }
+        let eta_dot = state.eta_dot();
+        let query = GateQuery {
+            error: target.error(&state.eta),
+            velocity: [eta_dot[0], eta_dot[1], eta_dot[2], eta_dot[5]],
+            delay: now.delay,
+            delay_rate: now.delay_rate,
+        };
+        self.gate.decide(&query).map_err(TargetRefusal::Gate)
+    }
 }
 
 impl Vehicle {
     /// Proposes `target` from `source`. On acceptance it becomes the active target and is
     /// echoed at once; on refusal nothing changes. Either way a STATUSTEXT says what happened.
-    pub fn propose_target(&mut self, target: Target, source: &str) -> Result<(), String> {
-        let result = self.judge(&target);
-        match &result {
-            Ok(figure) => {
-                self.target = Some(target);
+    pub fn propose_target(&mut self, target: Target, source: &str) -> Result<(), TargetRefusal> {
+        let now = Conditions {
+            plant_lost: self.failsafes.plant_lost(),
+            state: self.fresh_state(),
+            delay_failsafe: self.failsafes.delay_violation(),
+            delay: self.delay.delay(),
+            delay_rate: self.delay.rate(),
+        };
+        match self.acceptance.decide(target, &now) {
+            Ok(accepted) => {
                 self.counters.targets_accepted += 1;
                 let p = target.position;
                 self.say(
                     MavSeverity::MAV_SEVERITY_INFO,
                     &format!(
-                        "Target accepted ({source}): {:.2} {:.2} {:.2} yaw {:.0}deg; {figure}",
+                        "Target accepted ({source}): {:.2} {:.2} {:.2} yaw {:.0}deg; {accepted}",
                         p.x,
                         p.y,
                         p.z,
@@ -46,40 +142,21 @@ impl Vehicle {
                     ),
                 );
                 self.echo_target();
+                Ok(())
             }
-            Err(reason) => {
-                let reason = format!("{source}: {reason}");
-                self.refuse_target(&reason);
+            Err(refusal) => {
+                self.refuse_target(format_args!("{source}: {refusal}"));
+                Err(refusal)
             }
         }
-        result.map(|_| ())
     }
 
-    fn judge(&self, target: &Target) -> Result<String, String> {
-        if !target.position.iter().all(|x| x.is_finite()) || !target.yaw.is_finite() {
-            return Err("target has a NaN or infinite field".into());
-        }
-        if self.plant_fs.active {
-            return Err("plant link lost".into());
-        }
-        let Some(state) = self.fresh_state() else {
-            return Err("no fresh vehicle state".into());
-        };
-        if let Some(reason) = &self.delay_reason {
-            return Err(format!("delay failsafe: {reason}"));
-        }
-        let eta_dot = state.eta_dot();
-        let query = GateQuery {
-            error: target.error(&state.eta),
-            velocity: [eta_dot[0], eta_dot[1], eta_dot[2], eta_dot[5]],
-            delay: self.delay.delay(),
-            delay_rate: self.delay.rate(),
-        };
-        self.gate.decide(&query)
-    }
-
-    /// Whether a message to `dest` is waiting (for tests of the outbox).
-    pub fn has_outgoing(&self, dest: Dest) -> bool {
-        self.outbox.iter().any(|(d, _)| *d == dest)
+    /// Counts and says a refused target.
+    pub(super) fn refuse_target(&mut self, reason: impl fmt::Display) {
+        self.counters.targets_refused += 1;
+        self.say(
+            MavSeverity::MAV_SEVERITY_WARNING,
+            &format!("Target refused: {reason}"),
+        );
     }
 }

@@ -253,7 +253,8 @@ impl Vehicle {
             .ok_or("no global origin: send SET_GPS_GLOBAL_ORIGIN first")?;
         let (alt, r) = if alt.is_nan() {
             let z = self
-                .target
+                .acceptance
+                .target()
                 .map(|t| t.position.z)
                 .or(self.fresh_state().map(|s| s.eta[2]))
                 .unwrap_or(0.0);
@@ -296,7 +297,7 @@ impl Vehicle {
         let yaw = if p[3].is_finite() {
             wrap_angle(f64::from(p[3]).to_radians())
         } else {
-            self.target.map(|t| t.yaw).unwrap_or(0.0)
+            self.acceptance.target().map(|t| t.yaw).unwrap_or(0.0)
         };
         match self.propose_target(Target { position, yaw }, "DO_REPOSITION") {
             Ok(()) => MavResult::MAV_RESULT_ACCEPTED,

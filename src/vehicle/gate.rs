@@ -2,6 +2,7 @@
 //! start-up, and asked about every target. Without a certificate every target is refused with
 //! the reason.
 
+use super::decision::{GateAcceptance, GateDecision, GateRefusal};
 use super::{GateQuery, TargetGate};
 use crate::certificate::{load_or_solve, AcceptanceInput, AxisState, Certificate, Decision};
 use crate::params::Params;
@@ -69,10 +70,13 @@ pub fn cache_dir(params_path: &Path) -> std::path::PathBuf {
 }
 
 impl TargetGate for CertificateGate {
-    fn decide(&self, q: &GateQuery) -> Result<String, String> {
-        let cert = self.certificate.as_ref().map_err(Clone::clone)?;
-        let delay = q.delay.ok_or("delay not measured yet")?;
-        let delay_rate = q.delay_rate.ok_or("delay rate not measured yet")?;
+    fn decide(&self, q: &GateQuery) -> GateDecision {
+        let cert = self
+            .certificate
+            .as_ref()
+            .map_err(|why| GateRefusal::NoCertificate(why.clone()))?;
+        let delay = q.delay.ok_or(GateRefusal::DelayNotMeasured)?;
+        let delay_rate = q.delay_rate.ok_or(GateRefusal::DelayRateNotMeasured)?;
         let axes = std::array::from_fn(|i| AxisState {
             error: q.error[i],
             velocity: q.velocity[i],
@@ -82,9 +86,16 @@ impl TargetGate for CertificateGate {
             delay,
             delay_rate,
         };
+        let formulation = cert.formulation;
         match cert.decide(&input) {
-            Decision::Accept { figure } => Ok(format!("{} ok ({figure:.3})", cert.formulation)),
-            Decision::Refuse { reason, .. } => Err(format!("{}: {reason}", cert.formulation)),
+            Decision::Accept { figure } => Ok(GateAcceptance::Certified {
+                formulation,
+                figure,
+            }),
+            Decision::Refuse { reason, .. } => Err(GateRefusal::Certificate {
+                formulation,
+                reason,
+            }),
         }
     }
 }

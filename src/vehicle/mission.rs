@@ -579,16 +579,14 @@ impl Vehicle {
         let source = format!("mission item {seq}");
         let yaw_deg = item.params[3];
         let yaw = if yaw_deg.is_nan() {
-            self.target
-                .map(|t| t.yaw)
-                .or(self.fresh_state().map(|s| s.eta[5]))
-                .unwrap_or(0.0)
+            self.default_yaw()
         } else {
             wrap_angle(f64::from(yaw_deg).to_radians())
         };
-        let proposed = item
-            .position(self.origin.as_ref())
-            .and_then(|position| self.propose_target(Target { position, yaw }, &source));
+        let proposed = item.position(self.origin.as_ref()).and_then(|position| {
+            self.propose_target(Target { position, yaw }, &source)
+                .map_err(|refusal| refusal.to_string())
+        });
         match proposed {
             Ok(()) => {
                 self.mission.progress = Progress::Flying { inside_since: None };
@@ -616,7 +614,7 @@ impl Vehicle {
         let seq = self.mission.current;
         let (Some(item), Some(target)) = (
             self.mission.items.get(usize::from(seq)).copied(),
-            self.target,
+            self.acceptance.target(),
         ) else {
             return;
         };
@@ -678,7 +676,7 @@ impl Vehicle {
             }
         };
         let yaw = if item.params[3].is_nan() {
-            self.target.map(|t| t.yaw).unwrap_or(0.0)
+            self.acceptance.target().map(|t| t.yaw).unwrap_or(0.0)
         } else {
             wrap_angle(f64::from(item.params[3]).to_radians())
         };

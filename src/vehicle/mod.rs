@@ -6,46 +6,61 @@
 //! does I/O, so it runs unchanged in the async runner, in tests and under a fuzzer.
 //!
 //! Every position target, whatever creates it, goes through one acceptance point
-//! ([`Vehicle::propose_target`]), which asks the [`TargetGate`] (the certificate).
+//! ([`Vehicle::propose_target`]), which asks the [`TargetGate`] (the certificate). A
+//! SET_POSITION_TARGET flows one way: [`Vehicle::handle_gcs`] -> `target` (reading the message)
+//! -> `accept` (the acceptance point) -> `gate` (the certificate's decision) -> the echo.
+//!
+//! Each responsibility has its own file: `plant` (state samples and control steps), `mode`
+//! (modes and arming), `target`, `accept`, `decision` (the typed verdicts), `failsafe` (a pure
+//! state machine whose events the vehicle applies), `allow_list`, `mission`, `commands`,
+//! `parameters`, `ftp` and `streams`.
 //!
 //! Work that takes longer than a control cycle (re-certifying after a PARAM_SET, writing the
 //! parameter file) is handed to the runner as a [`Request`] ([`Vehicle::take_requests`]) and its
 //! outcome fed back as a [`Completion`] ([`Vehicle::complete`]); until then the old values stay
-//! in force.
+//! in force. A change the runner carries out without answering (the ground-station allow-list
+//! for the links' security layers) leaves as an [`Effect`] ([`Vehicle::take_effects`]).
 
 // Ground stations still send superseded forms (SET_MODE, BODY_NED frames, old requests):
 // accepting them is the point, so their deprecation is expected here.
 #![allow(deprecated)]
 
 mod accept;
+mod allow_list;
 mod commands;
+mod decision;
+mod failsafe;
 mod ftp;
 mod gate;
 pub mod geo;
 pub mod mission;
 mod mode;
 mod parameters;
+mod plant;
 mod streams;
 mod target;
 pub mod telemetry;
 
 pub use accept::{GateQuery, TargetGate};
+pub use allow_list::Effect;
+pub use decision::{GateAcceptance, GateDecision, GateRefusal, TargetRefusal};
 pub use gate::{cache_dir, CertificateGate};
 pub use mission::{Mission, Progress};
 pub use mode::Mode;
 pub use telemetry::ids;
 
-use crate::contract::{self, Echo, WireCommand};
+use crate::contract::Echo;
 use crate::control::{DelayMonitor, PdLaw, StateSample, Target, ThrustCommand};
 use crate::model::VehicleModel;
-use crate::params::{FailsafeAction, Params};
+use crate::params::Params;
+use accept::Acceptance;
+use failsafe::Failsafes;
 use mavlink::dialects::common::*;
 use mavlink::MavHeader;
 use nalgebra::Vector3;
 use std::collections::BTreeSet;
 use std::time::Duration;
 use telemetry::Scheduler;
-use tokio::sync::watch;
 
 /// Our system id towards the ground station.
 pub const SYSTEM_ID: u8 = 1;
@@ -136,36 +151,18 @@ struct Latest {
     at: Duration,
 }
 
-/// Failsafe bookkeeping for one condition.
-#[derive(Debug, Clone, Copy, Default)]
-struct Failsafe {
-    /// Since when (bridge clock) the condition holds; None when it does not.
-    bad_since: Option<Duration>,
-    /// Since when it has been fine again while still latched.
-    ok_since: Option<Duration>,
-    /// Latched: announced and not yet cleared.
-    active: bool,
-    /// The configured action has run.
-    acted: bool,
-}
-
 /// The endpoint's whole state.
 pub struct Vehicle {
     params: Params,
     law: PdLaw,
-    gate: Box<dyn TargetGate>,
+    /// The gate and the target in force.
+    acceptance: Acceptance,
     mode: Mode,
     armed: bool,
-    target: Option<Target>,
     latest: Option<Latest>,
     pending_echo: Option<Echo>,
     delay: DelayMonitor,
-    delay_fs: Failsafe,
-    plant_fs: Failsafe,
-    gcs_fs: Failsafe,
-    /// Why the delay failsafe is active, for refusals.
-    delay_reason: Option<String>,
-    gcs_heartbeat: Option<(u8, Duration)>,
+    failsafes: Failsafes,
     gcs_rtt: Option<f64>,
     last_command: Option<ThrustCommand>,
     scheduler: Scheduler,
@@ -185,8 +182,10 @@ pub struct Vehicle {
     next_request: u64,
     pending_set: Option<parameters::PendingSet>,
     pending_save: Option<parameters::PendingSave>,
-    /// The ground stations allowed to change state, published to the links' security layers.
-    allowed_gcs: watch::Sender<Option<BTreeSet<u8>>>,
+    /// Changes for the runner to carry out (the allow-list to publish).
+    effects: Vec<Effect>,
+    /// The ground stations allowed to change state (None: any).
+    allowed_gcs: Option<BTreeSet<u8>>,
     /// `--allow-gcs`: in force instead of SYSID_MYGCS / SYSID_ENFORCE while set.
     allowed_gcs_override: Option<BTreeSet<u8>>,
 }
@@ -202,18 +201,13 @@ impl Vehicle {
         let delay = DelayMonitor::new(params.delay, 1.0);
         let mut v = Self {
             law,
-            gate,
+            acceptance: Acceptance::new(gate),
             mode: Mode::Manual,
             armed: false,
-            target: None,
             latest: None,
             pending_echo: None,
             delay,
-            delay_fs: Failsafe::default(),
-            plant_fs: Failsafe::default(),
-            gcs_fs: Failsafe::default(),
-            delay_reason: None,
-            gcs_heartbeat: None,
+            failsafes: Failsafes::default(),
             gcs_rtt: None,
             last_command: None,
             scheduler: Scheduler::default(),
@@ -230,7 +224,8 @@ impl Vehicle {
             next_request: 0,
             pending_set: None,
             pending_save: None,
-            allowed_gcs: watch::Sender::new(params.security.allowed_gcs()),
+            effects: Vec::new(),
+            allowed_gcs: params.security.allowed_gcs(),
             allowed_gcs_override: None,
             params,
         };
@@ -242,49 +237,6 @@ impl Vehicle {
         }
         v.apply_stream_rates();
         Ok(v)
-    }
-
-    /// The ground-station allow-list in force, for [`SecurityConfig::allowed_gcs`]: it follows
-    /// SYSID_MYGCS and SYSID_ENFORCE (or the override) as they change.
-    ///
-    /// [`SecurityConfig::allowed_gcs`]: crate::link::SecurityConfig::allowed_gcs
-    pub fn allowed_gcs(&self) -> crate::link::AllowList {
-        self.allowed_gcs.subscribe()
-    }
-
-    /// Puts a fixed allow-list (`--allow-gcs`) in force instead of SYSID_MYGCS and
-    /// SYSID_ENFORCE, which can still be set and saved but take effect only without it.
-    /// `None` goes back to the parameters.
-    pub fn override_allowed_gcs(&mut self, ids: Option<BTreeSet<u8>>) {
-        self.allowed_gcs_override = ids;
-        self.publish_allowed_gcs();
-    }
-
-    /// Publishes the allow-list in force; says so when it changed.
-    fn publish_allowed_gcs(&mut self) {
-        let now = self
-            .allowed_gcs_override
-            .clone()
-            .or_else(|| self.params.security.allowed_gcs());
-        let changed = self.allowed_gcs.send_if_modified(|old| {
-            let changed = *old != now;
-            *old = now.clone();
-            changed
-        });
-        if changed {
-            // A station that may no longer command no longer keeps the GCS failsafe quiet:
-            // the failsafe waits for an allowed one's heartbeat, as after a start.
-            if let (Some((sysid, _)), Some(ids)) = (self.gcs_heartbeat, &now) {
-                if !ids.contains(&sysid) {
-                    self.gcs_heartbeat = None;
-                }
-            }
-            let text = match &now {
-                None => "GCS allow-list off: any system may command".to_string(),
-                Some(ids) => format!("GCS allow-list: only systems {ids:?} may command"),
-            };
-            self.say(MavSeverity::MAV_SEVERITY_NOTICE, &text);
-        }
     }
 
     /// Tells the vehicle the Unix time at its clock's zero (for SYSTEM_TIME).
@@ -324,7 +276,7 @@ impl Vehicle {
 
     /// The active target.
     pub fn target(&self) -> Option<Target> {
-        self.target
+        self.acceptance.target()
     }
 
     /// The counters.
@@ -339,12 +291,17 @@ impl Vehicle {
 
     /// Whether any failsafe is active (HEARTBEAT shows CRITICAL).
     pub fn in_failsafe(&self) -> bool {
-        self.delay_fs.active || self.plant_fs.active || self.gcs_fs.active
+        self.failsafes.any_active()
     }
 
     /// Takes the messages waiting to be sent.
     pub fn drain(&mut self) -> std::vec::Drain<'_, (Dest, MavMessage)> {
         self.outbox.drain(..)
+    }
+
+    /// Whether a message to `dest` is waiting (for tests of the outbox).
+    pub fn has_outgoing(&self, dest: Dest) -> bool {
+        self.outbox.iter().any(|(d, _)| *d == dest)
     }
 
     fn send(&mut self, dest: Dest, m: MavMessage) {
@@ -395,76 +352,6 @@ impl Vehicle {
         (age <= self.params.failsafe.plant_timeout).then_some(l.sample)
     }
 
-    // ---------------------------------------------------------------- plant link
-
-    /// Handles a message from the vehicle.
-    pub fn handle_plant(&mut self, now: Duration, _header: &MavHeader, msg: &MavMessage) {
-        self.now = self.now.max(now);
-        match msg {
-            MavMessage::TIMESYNC(t) if t.tc1 == 0 => self.answer_timesync(Dest::Plant, t),
-            MavMessage::TIMESYNC(t) => self.pending_echo = contract::parse_echo(t),
-            MavMessage::ODOMETRY(o) => match contract::parse_state(o) {
-                Ok(sample) => self.on_sample(sample),
-                Err(e) => {
-                    self.counters.bad_samples += 1;
-                    tracing::debug!("state sample refused: {e}");
-                }
-            },
-            _ => {}
-        }
-    }
-
-    fn on_sample(&mut self, sample: StateSample) {
-        if let Some(l) = self.latest {
-            if sample.stamp <= l.sample.stamp {
-                // Older than what we have: reordered or duplicated. A vehicle clock that jumped
-                // back by more than a few seconds, or any older stamp after the link was silent
-                // for longer than the plant timeout (no link reorders across that), is a
-                // restarted vehicle, not reordering.
-                let silent = self.now.saturating_sub(l.at).as_secs_f64()
-                    > self.params.failsafe.plant_timeout;
-                if l.sample.stamp.secs_since(sample.stamp) < 5.0 && !silent {
-                    self.counters.stale_samples += 1;
-                    self.pending_echo = None;
-                    return;
-                }
-                self.say(MavSeverity::MAV_SEVERITY_WARNING, "Vehicle clock restarted");
-                self.delay.reset();
-            }
-        }
-        if let Some(echo) = self.pending_echo.take() {
-            self.delay.observe(&echo);
-        }
-        self.latest = Some(Latest {
-            sample,
-            at: self.now,
-        });
-        if self.home.is_none() {
-            self.home = Some(Vector3::new(sample.eta[0], sample.eta[1], sample.eta[2]));
-        }
-        self.mission_on_sample(&sample);
-        self.control_step(&sample);
-    }
-
-    /// One control cycle: the PD law on this sample (or zero thrust), sent at once with the
-    /// sample's stamp.
-    fn control_step(&mut self, sample: &StateSample) {
-        let flying = self.armed && self.mode.is_position_controlled() && !self.plant_fs.active;
-        let cmd = match (flying, self.target) {
-            (true, Some(t)) => self.law.step(sample, &t),
-            _ => self.law.idle(),
-        };
-        self.counters.control_steps += 1;
-        let wire = WireCommand {
-            origin: sample.stamp,
-            thrusts: cmd.thrusts.clone(),
-            armed: flying,
-        };
-        let m = contract::command_message(&wire, self.law.model());
-        self.last_command = Some(cmd);
-        self.send(Dest::Plant, m);
-    }
-
     // ---------------------------------------------------------------- ground-station link
 
     /// Handles a message from the ground station.
@@ -472,19 +359,13 @@ impl Vehicle {
         self.now = self.now.max(now);
         match msg {
             MavMessage::HEARTBEAT(h) if h.mavtype == MavType::MAV_TYPE_GCS => {
-                // With an allow-list, the allowed ground stations' heartbeats count for the GCS
-                // failsafe; without one, only the ground station seen first. Another system's
-                // heartbeats (a companion, a stranger) must not keep it quiet.
+                // Which ground stations' heartbeats count for the GCS failsafe: see
+                // Failsafes::gcs_heartbeat.
                 let Ok(sysid) = u8::try_from(header.system_id) else {
                     return;
                 };
-                let counts = match &*self.allowed_gcs.borrow() {
-                    Some(allowed) => allowed.contains(&sysid),
-                    None => self.gcs_heartbeat.is_none_or(|(first, _)| first == sysid),
-                };
-                if counts {
-                    self.gcs_heartbeat = Some((sysid, self.now));
-                }
+                self.failsafes
+                    .gcs_heartbeat(sysid, self.now, self.allowed_gcs.as_ref());
             }
             MavMessage::COMMAND_LONG(c) => self.handle_command_long(header, c),
             MavMessage::COMMAND_INT(c) => self.handle_command_int(header, c),
@@ -546,177 +427,6 @@ impl Vehicle {
         self.send(dest, reply);
     }
 
-    /// The preconditions of a ground-station target (our system, GUIDED, armed), said if not met.
-    fn guided_target_allowed(&mut self, target_system: u8) -> bool {
-        if target_system != SYSTEM_ID {
-            self.refuse_target(&format!(
-                "target for system {target_system} ignored (we are {SYSTEM_ID})"
-            ));
-            return false;
-        }
-        if self.mode != Mode::Guided {
-            self.refuse_target(&format!("not in GUIDED (mode {})", self.mode.name()));
-            return false;
-        }
-        if !self.armed {
-            self.refuse_target("not armed");
-            return false;
-        }
-        true
-    }
-
-    /// The yaw a target keeps when it leaves yaw out: the active target's, else the heading.
-    fn default_yaw(&self) -> f64 {
-        self.target
-            .map(|t| t.yaw)
-            .or(self.fresh_state().map(|s| s.eta[5]))
-            .unwrap_or(0.0)
-    }
-
-    fn handle_global_target(&mut self, m: &SET_POSITION_TARGET_GLOBAL_INT_DATA) {
-        if !self.guided_target_allowed(m.target_system) {
-            return;
-        }
-        match target::global_target(m, self.origin.as_ref(), self.default_yaw()) {
-            Ok(t) => {
-                let _ = self.propose_target(t, "SET_POSITION_TARGET_GLOBAL_INT");
-            }
-            Err(reason) => self.refuse_target(&reason),
-        }
-    }
-
-    fn handle_local_target(&mut self, m: &SET_POSITION_TARGET_LOCAL_NED_DATA) {
-        if !self.guided_target_allowed(m.target_system) {
-            return;
-        }
-        let state = self.fresh_state();
-        let default_yaw = self.default_yaw();
-        match target::local_target(m, state.as_ref().map(|s| &s.eta), default_yaw) {
-            Ok(t) => {
-                let _ = self.propose_target(t, "SET_POSITION_TARGET");
-            }
-            Err(reason) => self.refuse_target(&reason),
-        }
-    }
-
-    fn refuse_target(&mut self, reason: &str) {
-        self.counters.targets_refused += 1;
-        self.say(
-            MavSeverity::MAV_SEVERITY_WARNING,
-            &format!("Target refused: {reason}"),
-        );
-    }
-
-    // ---------------------------------------------------------------- modes and arming
-
-    /// Switches to ArduSub mode number `n`. Errors give the COMMAND_ACK result and a reason.
-    pub fn set_mode_number(&mut self, n: u32) -> Result<(), (MavResult, String)> {
-        let Some(mode) = Mode::from_custom_mode(n) else {
-            let r = format!("Mode {n} unknown");
-            self.say(MavSeverity::MAV_SEVERITY_WARNING, &r);
-            return Err((MavResult::MAV_RESULT_DENIED, r));
-        };
-        let result = self.set_mode(mode);
-        if let Err((_, r)) = &result {
-            let r = r.clone();
-            self.say(MavSeverity::MAV_SEVERITY_WARNING, &r);
-        }
-        result
-    }
-
-    fn set_mode(&mut self, mode: Mode) -> Result<(), (MavResult, String)> {
-        if !mode.is_offered() {
-            return Err((
-                MavResult::MAV_RESULT_DENIED,
-                format!("Mode {} needs pilot input: not offered", mode.name()),
-            ));
-        }
-        if mode == Mode::Auto && !self.mission.flyable() {
-            return Err((
-                MavResult::MAV_RESULT_DENIED,
-                "Mode AUTO: no mission (upload waypoints first)".into(),
-            ));
-        }
-        if mode == self.mode {
-            if mode == Mode::Auto && self.mission.progress() == Progress::Paused {
-                self.start_mission(); // resume a paused mission
-            }
-            return Ok(());
-        }
-        if mode.is_position_controlled() {
-            let Some(s) = self.fresh_state() else {
-                return Err((
-                    MavResult::MAV_RESULT_FAILED,
-                    format!("Mode {}: no fresh vehicle state", mode.name()),
-                ));
-            };
-            let here = Target {
-                position: nalgebra::Vector3::new(s.eta[0], s.eta[1], s.eta[2]),
-                yaw: s.eta[5],
-            };
-            let t = match mode {
-                Mode::Surface => Target {
-                    position: nalgebra::Vector3::new(s.eta[0], s.eta[1], 0.0),
-                    yaw: s.eta[5],
-                },
-                _ => here,
-            };
-            if self.armed {
-                self.propose_target(t, mode.name())
-                    .map_err(|r| (MavResult::MAV_RESULT_DENIED, r))?;
-            } else {
-                self.target = Some(t);
-            }
-        } else {
-            self.target = None;
-        }
-        self.mode = mode;
-        self.say(
-            MavSeverity::MAV_SEVERITY_INFO,
-            &format!("Mode {}", mode.name()),
-        );
-        if mode == Mode::Auto {
-            self.start_mission();
-        } else {
-            self.stop_mission();
-        }
-        Ok(())
-    }
-
-    /// Arms or disarms. Arming needs fresh vehicle state; disarming always works.
-    pub fn set_armed(&mut self, arm: bool) -> Result<(), (MavResult, String)> {
-        if !arm {
-            if self.armed {
-                self.armed = false;
-                self.say(MavSeverity::MAV_SEVERITY_INFO, "Disarmed");
-            }
-            return Ok(());
-        }
-        if self.armed {
-            return Ok(());
-        }
-        let Some(s) = self.fresh_state() else {
-            let r = "PreArm: no fresh vehicle state".to_string();
-            self.say(MavSeverity::MAV_SEVERITY_WARNING, &r);
-            return Err((MavResult::MAV_RESULT_FAILED, r));
-        };
-        self.armed = true;
-        self.say(MavSeverity::MAV_SEVERITY_INFO, "Armed");
-        if self.mode.is_position_controlled() {
-            // Hold where we are (or keep the mode's target) through the acceptance point.
-            let t = self.target.unwrap_or(Target {
-                position: nalgebra::Vector3::new(s.eta[0], s.eta[1], s.eta[2]),
-                yaw: s.eta[5],
-            });
-            self.target = None;
-            let _ = self.propose_target(t, "arming hold");
-            if self.mode == Mode::Auto {
-                self.start_mission();
-            }
-        }
-        Ok(())
-    }
-
     // ---------------------------------------------------------------- periodic work
 
     /// Runs the streams and the failsafes due at `now`.
@@ -727,126 +437,6 @@ impl Vehicle {
         for id in self.scheduler.due(self.now) {
             self.emit_stream(id);
         }
-    }
-
-    // ---------------------------------------------------------------- failsafes
-
-    fn check_failsafes(&mut self) {
-        let now = self.now;
-        let fs = self.params.failsafe.clone();
-        // Plant link: no state sample for plant_timeout.
-        let plant_lost = match self.latest {
-            Some(l) => now.saturating_sub(l.at).as_secs_f64() > fs.plant_timeout,
-            None => false,
-        };
-        if plant_lost && !self.plant_fs.active {
-            self.plant_fs.active = true;
-            self.say(
-                MavSeverity::MAV_SEVERITY_CRITICAL,
-                &format!(
-                    "Failsafe: plant link lost (no state for {:.1}s)",
-                    fs.plant_timeout
-                ),
-            );
-        } else if !plant_lost && self.plant_fs.active && self.latest.is_some() {
-            self.plant_fs.active = false;
-            self.say(
-                MavSeverity::MAV_SEVERITY_INFO,
-                "Failsafe cleared: plant link back",
-            );
-        }
-        // Delay bounds.
-        // The bounds, or a gap between samples so long that the force in force is older than d2.
-        let gap = self.latest.map(|l| now.saturating_sub(l.at).as_secs_f64());
-        let violation = self
-            .delay
-            .violation()
-            .or_else(|| gap.and_then(|g| self.delay.gap_violation(g)));
-        if let Some(v) = violation {
-            let since = *self.delay_fs.bad_since.get_or_insert(now);
-            self.delay_fs.ok_since = None;
-            if !self.delay_fs.active {
-                self.delay_fs.active = true;
-                self.delay_reason = Some(v.to_string());
-                self.say(
-                    MavSeverity::MAV_SEVERITY_CRITICAL,
-                    &format!("Failsafe: {v}"),
-                );
-            }
-            if !self.delay_fs.acted && now.saturating_sub(since).as_secs_f64() >= fs.delay_grace {
-                self.delay_fs.acted = true;
-                self.run_failsafe_action(fs.delay_action, "delay");
-            }
-        } else if self.delay_fs.active {
-            self.delay_fs.bad_since = None;
-            let ok = *self.delay_fs.ok_since.get_or_insert(now);
-            if now.saturating_sub(ok).as_secs_f64() >= fs.delay_clear {
-                self.delay_fs = Failsafe::default();
-                self.delay_reason = None;
-                self.say(
-                    MavSeverity::MAV_SEVERITY_INFO,
-                    "Failsafe cleared: delay within bounds",
-                );
-            }
-        }
-        // Ground-station heartbeat (only after one was seen).
-        if let Some((sysid, at)) = self.gcs_heartbeat {
-            let lost = now.saturating_sub(at).as_secs_f64() > fs.gcs_timeout;
-            if lost && !self.gcs_fs.active && fs.gcs_action != FailsafeAction::Disabled {
-                self.gcs_fs.active = true;
-                self.say(
-                    MavSeverity::MAV_SEVERITY_CRITICAL,
-                    &format!("Failsafe: GCS {sysid} heartbeat lost"),
-                );
-                if self.armed {
-                    self.run_failsafe_action(fs.gcs_action, "GCS");
-                }
-            } else if !lost && self.gcs_fs.active {
-                self.gcs_fs = Failsafe::default();
-                self.say(
-                    MavSeverity::MAV_SEVERITY_INFO,
-                    "Failsafe cleared: GCS heartbeat back",
-                );
-            }
-        }
-    }
-
-    /// Runs a failsafe action. Safety actions set their target directly: they are the way out
-    /// when the certificate's assumptions no longer hold, so they do not ask the gate.
-    fn run_failsafe_action(&mut self, action: FailsafeAction, what: &str) {
-        match action {
-            FailsafeAction::Disabled | FailsafeAction::Warn => {}
-            FailsafeAction::Disarm => {
-                let _ = self.set_armed(false);
-            }
-            FailsafeAction::Hold => {
-                let hold = self.target.or_else(|| {
-                    self.latest.map(|l| Target {
-                        position: nalgebra::Vector3::new(
-                            l.sample.eta[0],
-                            l.sample.eta[1],
-                            l.sample.eta[2],
-                        ),
-                        yaw: l.sample.eta[5],
-                    })
-                });
-                self.target = hold;
-                self.mode = Mode::PosHold;
-            }
-            FailsafeAction::Surface => {
-                if let Some(l) = self.latest {
-                    self.target = Some(Target {
-                        position: nalgebra::Vector3::new(l.sample.eta[0], l.sample.eta[1], 0.0),
-                        yaw: l.sample.eta[5],
-                    });
-                    self.mode = Mode::Surface;
-                }
-            }
-        }
-        self.say(
-            MavSeverity::MAV_SEVERITY_CRITICAL,
-            &format!("Failsafe {what}: action {action:?}"),
-        );
     }
 }
 

@@ -1,6 +1,10 @@
-//! Flight modes with ArduSub's `custom_mode` numbers, and the HEARTBEAT mode flags.
+//! Modes and arming: the flight modes with ArduSub's `custom_mode` numbers and HEARTBEAT mode
+//! flags, and the vehicle's mode switches, arming and disarming.
 
-use mavlink::dialects::common::MavModeFlag;
+use super::mission::Progress;
+use super::target::{hold_at, surface_at};
+use super::Vehicle;
+use mavlink::dialects::common::{MavModeFlag, MavResult, MavSeverity};
 
 /// ArduSub flight modes (the numbers QGroundControl and pymavlink's mode mapping expect).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -102,6 +106,105 @@ impl Mode {
             f |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
         }
         f
+    }
+}
+
+impl Vehicle {
+    /// Switches to ArduSub mode number `n`. Errors give the COMMAND_ACK result and a reason.
+    pub fn set_mode_number(&mut self, n: u32) -> Result<(), (MavResult, String)> {
+        let Some(mode) = Mode::from_custom_mode(n) else {
+            let r = format!("Mode {n} unknown");
+            self.say(MavSeverity::MAV_SEVERITY_WARNING, &r);
+            return Err((MavResult::MAV_RESULT_DENIED, r));
+        };
+        let result = self.set_mode(mode);
+        if let Err((_, r)) = &result {
+            let r = r.clone();
+            self.say(MavSeverity::MAV_SEVERITY_WARNING, &r);
+        }
+        result
+    }
+
+    pub(super) fn set_mode(&mut self, mode: Mode) -> Result<(), (MavResult, String)> {
+        if !mode.is_offered() {
+            return Err((
+                MavResult::MAV_RESULT_DENIED,
+                format!("Mode {} needs pilot input: not offered", mode.name()),
+            ));
+        }
+        if mode == Mode::Auto && !self.mission.flyable() {
+            return Err((
+                MavResult::MAV_RESULT_DENIED,
+                "Mode AUTO: no mission (upload waypoints first)".into(),
+            ));
+        }
+        if mode == self.mode {
+            if mode == Mode::Auto && self.mission.progress() == Progress::Paused {
+                self.start_mission(); // resume a paused mission
+            }
+            return Ok(());
+        }
+        if mode.is_position_controlled() {
+            let Some(s) = self.fresh_state() else {
+                return Err((
+                    MavResult::MAV_RESULT_FAILED,
+                    format!("Mode {}: no fresh vehicle state", mode.name()),
+                ));
+            };
+            let t = match mode {
+                Mode::Surface => surface_at(&s),
+                _ => hold_at(&s),
+            };
+            if self.armed {
+                self.propose_target(t, mode.name())
+                    .map_err(|r| (MavResult::MAV_RESULT_DENIED, r.to_string()))?;
+            } else {
+                self.acceptance.stand_by(Some(t));
+            }
+        } else {
+            self.acceptance.stand_by(None);
+        }
+        self.mode = mode;
+        self.say(
+            MavSeverity::MAV_SEVERITY_INFO,
+            &format!("Mode {}", mode.name()),
+        );
+        if mode == Mode::Auto {
+            self.start_mission();
+        } else {
+            self.stop_mission();
+        }
+        Ok(())
+    }
+
+    /// Arms or disarms. Arming needs fresh vehicle state; disarming always works.
+    pub fn set_armed(&mut self, arm: bool) -> Result<(), (MavResult, String)> {
+        if !arm {
+            if self.armed {
+                self.armed = false;
+                self.say(MavSeverity::MAV_SEVERITY_INFO, "Disarmed");
+            }
+            return Ok(());
+        }
+        if self.armed {
+            return Ok(());
+        }
+        let Some(s) = self.fresh_state() else {
+            let r = "PreArm: no fresh vehicle state".to_string();
+            self.say(MavSeverity::MAV_SEVERITY_WARNING, &r);
+            return Err((MavResult::MAV_RESULT_FAILED, r));
+        };
+        self.armed = true;
+        self.say(MavSeverity::MAV_SEVERITY_INFO, "Armed");
+        if self.mode.is_position_controlled() {
+            // Hold where we are (or keep the mode's target) through the acceptance point.
+            let t = self.acceptance.stand_by(None).unwrap_or(hold_at(&s));
+            let _ = self.propose_target(t, "arming hold");
+            if self.mode == Mode::Auto {
+                self.start_mission();
+            }
+        }
+        Ok(())
     }
 }
 

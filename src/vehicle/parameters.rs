@@ -261,7 +261,7 @@ impl Vehicle {
         // Only uncertified parameters can have changed meanwhile: re-apply onto what is in force.
         match registry::with_value(&self.params, p.name, p.value) {
             Ok(new) => {
-                self.gate = gate;
+                self.acceptance.replace_gate(gate);
                 self.apply_params(new);
                 self.say(
                     MavSeverity::MAV_SEVERITY_INFO,

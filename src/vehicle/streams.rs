@@ -198,7 +198,7 @@ impl Vehicle {
                 })
                 .into_iter()
                 .collect(),
-            ids::NAV_CONTROLLER_OUTPUT => match (state, self.target) {
+            ids::NAV_CONTROLLER_OUTPUT => match (state, self.acceptance.target()) {
                 (Some(s), Some(tg)) => {
                     let here = Vector3::new(s.eta[0], s.eta[1], s.eta[2]);
                     let d = tg.position - here;
@@ -305,7 +305,7 @@ impl Vehicle {
     }
 
     fn local_echo(&self) -> Option<MavMessage> {
-        let tg = self.target?;
+        let tg = self.acceptance.target()?;
         Some(MavMessage::POSITION_TARGET_LOCAL_NED(
             POSITION_TARGET_LOCAL_NED_DATA {
                 time_boot_ms: self.time_boot_ms(),
@@ -321,7 +321,7 @@ impl Vehicle {
     }
 
     fn global_echo(&self) -> Option<MavMessage> {
-        let (tg, o) = (self.target?, self.origin?);
+        let (tg, o) = (self.acceptance.target()?, self.origin?);
         let (lat_int, lon_int, _) = o.to_global_int(&tg.position);
         Some(MavMessage::POSITION_TARGET_GLOBAL_INT(
             POSITION_TARGET_GLOBAL_INT_DATA {

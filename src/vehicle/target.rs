@@ -1,5 +1,6 @@
-//! Turning SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT into a target candidate: frames, masks,
-//! bad fields, the global origin.
+//! Guided targets: SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT from the ground station read
+//! into a target candidate (frames, masks, bad fields, the global origin) and handed to the
+//! acceptance point; and the hold and surface targets that modes and failsafes build.
 //! Nothing here decides whether a target is flown; that is the acceptance point's job.
 
 // Ground stations still send superseded forms (SET_MODE, BODY_NED frames, old requests):
@@ -7,13 +8,88 @@
 #![allow(deprecated)]
 
 use super::geo::{alt_ref, Origin};
-use crate::control::Target;
+use super::{Mode, Vehicle, SYSTEM_ID};
+use crate::control::{StateSample, Target};
 use crate::model::wrap_angle;
 use mavlink::dialects::common::{
     MavFrame, PositionTargetTypemask, SET_POSITION_TARGET_GLOBAL_INT_DATA,
     SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
 use nalgebra::{Vector3, Vector6};
+
+/// Holds the vehicle where `s` has it, on its heading.
+pub(super) fn hold_at(s: &StateSample) -> Target {
+    Target {
+        position: Vector3::new(s.eta[0], s.eta[1], s.eta[2]),
+        yaw: s.eta[5],
+    }
+}
+
+/// Goes to the surface (z = 0) right above where `s` has the vehicle, on its heading.
+pub(super) fn surface_at(s: &StateSample) -> Target {
+    Target {
+        position: Vector3::new(s.eta[0], s.eta[1], 0.0),
+        yaw: s.eta[5],
+    }
+}
+
+impl Vehicle {
+    /// SET_POSITION_TARGET_LOCAL_NED: read against the current pose, then proposed.
+    pub(super) fn handle_local_target(&mut self, m: &SET_POSITION_TARGET_LOCAL_NED_DATA) {
+        if !self.guided_target_allowed(m.target_system) {
+            return;
+        }
+        let state = self.fresh_state();
+        let default_yaw = self.default_yaw();
+        match local_target(m, state.as_ref().map(|s| &s.eta), default_yaw) {
+            Ok(t) => {
+                let _ = self.propose_target(t, "SET_POSITION_TARGET");
+            }
+            Err(reason) => self.refuse_target(&reason),
+        }
+    }
+
+    /// SET_POSITION_TARGET_GLOBAL_INT: read through the global origin, then proposed.
+    pub(super) fn handle_global_target(&mut self, m: &SET_POSITION_TARGET_GLOBAL_INT_DATA) {
+        if !self.guided_target_allowed(m.target_system) {
+            return;
+        }
+        match global_target(m, self.origin.as_ref(), self.default_yaw()) {
+            Ok(t) => {
+                let _ = self.propose_target(t, "SET_POSITION_TARGET_GLOBAL_INT");
+            }
+            Err(reason) => self.refuse_target(&reason),
+        }
+    }
+
+    /// The preconditions of a ground-station target (our system, GUIDED, armed), said if not met.
+    fn guided_target_allowed(&mut self, target_system: u8) -> bool {
+        if target_system != SYSTEM_ID {
+            self.refuse_target(&format!(
+                "target for system {target_system} ignored (we are {SYSTEM_ID})"
+            ));
+            return false;
+        }
+        if self.mode != Mode::Guided {
+            self.refuse_target(&format!("not in GUIDED (mode {})", self.mode.name()));
+            return false;
+        }
+        if !self.armed {
+            self.refuse_target("not armed");
+            return false;
+        }
+        true
+    }
+
+    /// The yaw a target keeps when it leaves yaw out: the active target's, else the heading.
+    pub(super) fn default_yaw(&self) -> f64 {
+        self.acceptance
+            .target()
+            .map(|t| t.yaw)
+            .or(self.fresh_state().map(|s| s.eta[5]))
+            .unwrap_or(0.0)
+    }
+}
 
 /// Bits that must all be set: velocity, acceleration and force targets are not flown.
 fn ignored_motion_bits() -> PositionTargetTypemask {

@@ -31,7 +31,7 @@ use rovbridge::control::{Stamp, StateSample, Target};
 use rovbridge::link::security::{classify, Class, Verdict};
 use rovbridge::link::{Encoder, FrameDecoder, Inbound, Security, SecurityConfig, SigningKey};
 use rovbridge::params::Params;
-use rovbridge::vehicle::{Dest, GateQuery, Mode, TargetGate, Vehicle};
+use rovbridge::vehicle::{Dest, GateDecision, GateQuery, Mode, TargetGate, Vehicle};
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Duration;
@@ -56,7 +56,7 @@ pub fn default_params(root: &Path) -> Params {
 pub struct NearGate;
 
 impl TargetGate for NearGate {
-    fn decide(&self, q: &GateQuery) -> Result<String, String> {
+    fn decide(&self, q: &GateQuery) -> GateDecision {
         let e = q.error;
         if e.iter().all(|x| x.is_finite())
             && e[..3].iter().all(|x| x.abs() < 20.0)

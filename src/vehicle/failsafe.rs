@@ -1,0 +1,237 @@
+//! The failsafes (plant link lost, delay outside the certified bounds, ground-station heartbeat
+//! lost) as a pure state machine: [`Failsafes::check`] takes what the vehicle observed and returns
+//! [`FailsafeEvent`]s, what to say and which action to run; the [`Vehicle`] applies them, in order.
+
+use super::target::{hold_at, surface_at};
+use super::{Mode, Vehicle};
+use crate::control::Violation;
+use crate::params::{FailsafeAction, FailsafeParams};
+use mavlink::dialects::common::MavSeverity;
+use std::collections::BTreeSet;
+use std::time::Duration;
+
+/// Bookkeeping for one condition.
+#[derive(Debug, Clone, Copy, Default)]
+struct Condition {
+    /// Since when (bridge clock) the condition holds; None when it does not.
+    bad_since: Option<Duration>,
+    /// Since when it has been fine again while still latched.
+    ok_since: Option<Duration>,
+    /// Latched: announced and not yet cleared.
+    active: bool,
+    /// The configured action has run.
+    acted: bool,
+}
+
+/// What a [`Failsafes::check`] asks the vehicle to do.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) enum FailsafeEvent {
+    /// A failsafe begins: say this at CRITICAL.
+    Announced(String),
+    /// A failsafe is over: say this at INFO.
+    Cleared(&'static str),
+    /// Run `action` for the failsafe `what` (only on an armed vehicle if `only_if_armed`).
+    Act {
+        /// The configured action.
+        action: FailsafeAction,
+        /// The failsafe, as the STATUSTEXT names it.
+        what: &'static str,
+        /// Whether a disarmed vehicle skips the action.
+        only_if_armed: bool,
+    },
+}
+
+/// The three failsafes' latches, and the ground-station heartbeat they watch.
+#[derive(Debug, Default)]
+pub(super) struct Failsafes {
+    plant: Condition,
+    delay: Condition,
+    gcs: Condition,
+    /// The bound the delay failsafe latched on, for refusals.
+    delay_violation: Option<Violation>,
+    /// The ground station whose heartbeat counts, and when it was last heard.
+    gcs_heartbeat: Option<(u8, Duration)>,
+}
+
+impl Failsafes {
+    /// Whether any failsafe is active (HEARTBEAT shows CRITICAL).
+    pub(super) fn any_active(&self) -> bool {
+        self.delay.active || self.plant.active || self.gcs.active
+    }
+
+    /// Whether the plant-link failsafe is active (no thrust, no targets).
+    pub(super) fn plant_lost(&self) -> bool {
+        self.plant.active
+    }
+
+    /// Why the delay failsafe is active, if it is.
+    pub(super) fn delay_violation(&self) -> Option<Violation> {
+        self.delay_violation
+    }
+
+    /// A ground-station heartbeat from `sysid` at `now`. With an allow-list (`allowed`), the
+    /// allowed ground stations' heartbeats count; without one, only the ground station seen
+    /// first. Another system's heartbeats (a companion, a stranger) must not keep it quiet.
+    pub(super) fn gcs_heartbeat(
+        &mut self,
+        sysid: u8,
+        now: Duration,
+        allowed: Option<&BTreeSet<u8>>,
+    ) {
+        let counts = match allowed {
+            Some(allowed) => allowed.contains(&sysid),
+            None => self.gcs_heartbeat.is_none_or(|(first, _)| first == sysid),
+        };
+        if counts {
+            self.gcs_heartbeat = Some((sysid, now));
+        }
+    }
+
+    /// The allow-list changed to `ids`: a station that may no longer command no longer keeps
+    /// the GCS failsafe quiet; the failsafe waits for an allowed one's heartbeat, as after a
+    /// start.
+    pub(super) fn allow_only(&mut self, ids: &BTreeSet<u8>) {
+        if let Some((sysid, _)) = self.gcs_heartbeat {
+            if !ids.contains(&sysid) {
+                self.gcs_heartbeat = None;
+            }
+        }
+    }
+
+    /// Advances the failsafes to `now`: `last_sample_at` is when the latest state sample
+    /// arrived, `violation` the delay bound broken now (if any).
+    pub(super) fn check(
+        &mut self,
+        now: Duration,
+        last_sample_at: Option<Duration>,
+        violation: Option<Violation>,
+        fs: &FailsafeParams,
+    ) -> Vec<FailsafeEvent> {
+        let mut events = Vec::new();
+        let secs_since = |t: Duration| now.saturating_sub(t).as_secs_f64();
+        // Plant link: no state sample for plant_timeout.
+        let plant_lost = last_sample_at.is_some_and(|at| secs_since(at) > fs.plant_timeout);
+        if plant_lost && !self.plant.active {
+            self.plant.active = true;
+            events.push(FailsafeEvent::Announced(format!(
+                "Failsafe: plant link lost (no state for {:.1}s)",
+                fs.plant_timeout
+            )));
+        } else if !plant_lost && self.plant.active && last_sample_at.is_some() {
+            self.plant.active = false;
+            events.push(FailsafeEvent::Cleared("Failsafe cleared: plant link back"));
+        }
+        // Delay bounds.
+        if let Some(v) = violation {
+            let since = *self.delay.bad_since.get_or_insert(now);
+            self.delay.ok_since = None;
+            if !self.delay.active {
+                self.delay.active = true;
+                self.delay_violation = Some(v);
+                events.push(FailsafeEvent::Announced(format!("Failsafe: {v}")));
+            }
+            if !self.delay.acted && secs_since(since) >= fs.delay_grace {
+                self.delay.acted = true;
+                events.push(FailsafeEvent::Act {
+                    action: fs.delay_action,
+                    what: "delay",
+                    only_if_armed: false,
+                });
+            }
+        } else if self.delay.active {
+            self.delay.bad_since = None;
+            let ok = *self.delay.ok_since.get_or_insert(now);
+            if secs_since(ok) >= fs.delay_clear {
+                self.delay = Condition::default();
+                self.delay_violation = None;
+                events.push(FailsafeEvent::Cleared(
+                    "Failsafe cleared: delay within bounds",
+                ));
+            }
+        }
+        // Ground-station heartbeat (only after one was seen).
+        if let Some((sysid, at)) = self.gcs_heartbeat {
+            let lost = secs_since(at) > fs.gcs_timeout;
+            if lost && !self.gcs.active && fs.gcs_action != FailsafeAction::Disabled {
+                self.gcs.active = true;
+                events.push(FailsafeEvent::Announced(format!(
+                    "Failsafe: GCS {sysid} heartbeat lost"
+                )));
+                events.push(FailsafeEvent::Act {
+                    action: fs.gcs_action,
+                    what: "GCS",
+                    only_if_armed: true,
+                });
+            } else if !lost && self.gcs.active {
+                self.gcs = Condition::default();
+                events.push(FailsafeEvent::Cleared(
+                    "Failsafe cleared: GCS heartbeat back",
+                ));
+            }
+        }
+        events
+    }
+}
+
+impl Vehicle {
+    /// Runs the failsafes on what the vehicle observed by now and applies their events.
+    pub(super) fn check_failsafes(&mut self) {
+        let last_sample_at = self.latest.map(|l| l.at);
+        // The bounds, or a gap between samples so long that the force in force is older than d2.
+        let gap = last_sample_at.map(|at| self.now.saturating_sub(at).as_secs_f64());
+        let violation = self
+            .delay
+            .violation()
+            .or_else(|| gap.and_then(|g| self.delay.gap_violation(g)));
+        let events =
+            self.failsafes
+                .check(self.now, last_sample_at, violation, &self.params.failsafe);
+        for event in events {
+            match event {
+                FailsafeEvent::Announced(text) => {
+                    self.say(MavSeverity::MAV_SEVERITY_CRITICAL, &text);
+                }
+                FailsafeEvent::Cleared(text) => self.say(MavSeverity::MAV_SEVERITY_INFO, text),
+                FailsafeEvent::Act {
+                    action,
+                    what,
+                    only_if_armed,
+                } => {
+                    if self.armed || !only_if_armed {
+                        self.run_failsafe_action(action, what);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Runs a failsafe action. Safety actions set their target directly: they are the way out
+    /// when the certificate's assumptions no longer hold, so they do not ask the gate.
+    fn run_failsafe_action(&mut self, action: FailsafeAction, what: &str) {
+        match action {
+            FailsafeAction::Disabled | FailsafeAction::Warn => {}
+            FailsafeAction::Disarm => {
+                let _ = self.set_armed(false);
+            }
+            FailsafeAction::Hold => {
+                let hold = self
+                    .acceptance
+                    .target()
+                    .or_else(|| self.latest.map(|l| hold_at(&l.sample)));
+                self.acceptance.override_by_failsafe(hold);
+                self.mode = Mode::PosHold;
+            }
+            FailsafeAction::Surface => {
+                if let Some(l) = self.latest {
+                    self.acceptance
+                        .override_by_failsafe(Some(surface_at(&l.sample)));
+                    self.mode = Mode::Surface;
+                }
+            }
+        }
+        self.say(
+            MavSeverity::MAV_SEVERITY_CRITICAL,
+            &format!("Failsafe {what}: action {action:?}"),
+        );
+    }
+}
