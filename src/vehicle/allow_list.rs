@@ -16,11 +16,40 @@ pub enum Effect {
     AllowList(Option<BTreeSet<u8>>),
 }
 
+/// The allow-list in force and the fixed one that overrides the parameters.
+#[derive(Debug)]
+pub(super) struct GcsAllowList {
+    /// The ground stations allowed to change state (None: any).
+    in_force: Option<BTreeSet<u8>>,
+    /// `--allow-gcs`: in force instead of SYSID_MYGCS / SYSID_ENFORCE while set.
+    fixed: Option<BTreeSet<u8>>,
+}
+
+impl GcsAllowList {
+    /// The list of the parameters in force, no fixed one.
+    pub(super) fn new(from_params: Option<BTreeSet<u8>>) -> Self {
+        Self {
+            in_force: from_params,
+            fixed: None,
+        }
+    }
+
+    /// The ground stations allowed to change state (None: any).
+    pub(super) fn in_force(&self) -> Option<&BTreeSet<u8>> {
+        self.in_force.as_ref()
+    }
+
+    /// Whether a fixed list (`--allow-gcs`) is in force instead of the parameters.
+    pub(super) fn is_fixed(&self) -> bool {
+        self.fixed.is_some()
+    }
+}
+
 impl Vehicle {
     /// The ground-station allow-list in force (None: any system may command). It follows
     /// SYSID_MYGCS and SYSID_ENFORCE (or the override); each change is an [`Effect::AllowList`].
     pub fn allowed_gcs(&self) -> Option<&BTreeSet<u8>> {
-        self.allowed_gcs.as_ref()
+        self.allow_list.in_force()
     }
 
     /// Takes the effects for the runner (allow-lists to publish), oldest first.
@@ -32,7 +61,7 @@ impl Vehicle {
     /// SYSID_ENFORCE, which can still be set and saved but take effect only without it.
     /// `None` goes back to the parameters.
     pub fn override_allowed_gcs(&mut self, ids: Option<BTreeSet<u8>>) {
-        self.allowed_gcs_override = ids;
+        self.allow_list.fixed = ids;
         self.publish_allowed_gcs();
     }
 
@@ -40,13 +69,14 @@ impl Vehicle {
     /// the runner to publish it and says so.
     pub(super) fn publish_allowed_gcs(&mut self) {
         let now = self
-            .allowed_gcs_override
+            .allow_list
+            .fixed
             .clone()
             .or_else(|| self.params.security.allowed_gcs());
-        if now == self.allowed_gcs {
+        if now == self.allow_list.in_force {
             return;
         }
-        self.allowed_gcs = now.clone();
+        self.allow_list.in_force = now.clone();
         if let Some(ids) = &now {
             self.failsafes.allow_only(ids);
         }

@@ -270,7 +270,7 @@ impl Vehicle {
     fn do_reposition(&mut self, a: &CommandArgs) -> MavResult {
         let p = a.params;
         let refuse = |v: &mut Self, why: String| {
-            v.refuse_target(&format!("DO_REPOSITION: {why}"));
+            v.refuse_target(format!("DO_REPOSITION: {why}"));
             MavResult::MAV_RESULT_DENIED
         };
         let position = match self.global_to_local(a.lat, a.lon, p[6], a.frame) {

@@ -235,3 +235,111 @@ impl Vehicle {
         );
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> FailsafeParams {
+        FailsafeParams {
+            gcs_action: FailsafeAction::Hold,
+            gcs_timeout: 5.0,
+            delay_action: FailsafeAction::Surface,
+            delay_grace: 1.0,
+            delay_clear: 2.0,
+            plant_timeout: 1.0,
+        }
+    }
+
+    fn at(secs: f64) -> Duration {
+        Duration::from_secs_f64(secs)
+    }
+
+    #[test]
+    fn plant_link_loss_is_announced_once_and_cleared_by_a_sample() {
+        let mut f = Failsafes::default();
+        let p = params();
+        assert!(f.check(at(0.5), Some(at(0.0)), None, &p).is_empty());
+        let events = f.check(at(1.5), Some(at(0.0)), None, &p);
+        assert!(
+            matches!(&events[..], [FailsafeEvent::Announced(t)] if t.contains("plant link lost"))
+        );
+        assert!(f.plant_lost() && f.any_active());
+        assert!(
+            f.check(at(2.0), Some(at(0.0)), None, &p).is_empty(),
+            "latched"
+        );
+        let events = f.check(at(2.0), Some(at(2.0)), None, &p);
+        assert_eq!(
+            events,
+            [FailsafeEvent::Cleared("Failsafe cleared: plant link back")]
+        );
+        assert!(!f.any_active());
+    }
+
+    #[test]
+    fn delay_acts_once_after_its_grace_and_clears_after_its_clear_time() {
+        let mut f = Failsafes::default();
+        let p = params();
+        let v = Violation::AboveD2 {
+            delay: 0.9,
+            d2: 0.5,
+        };
+        let events = f.check(at(10.0), Some(at(10.0)), Some(v), &p);
+        assert!(matches!(&events[..], [FailsafeEvent::Announced(_)]));
+        assert_eq!(f.delay_violation(), Some(v));
+        let act = FailsafeEvent::Act {
+            action: FailsafeAction::Surface,
+            what: "delay",
+            only_if_armed: false,
+        };
+        assert_eq!(f.check(at(11.0), Some(at(11.0)), Some(v), &p), [act]);
+        assert!(
+            f.check(at(12.0), Some(at(12.0)), Some(v), &p).is_empty(),
+            "acts once"
+        );
+        assert!(
+            f.check(at(12.5), Some(at(12.5)), None, &p).is_empty(),
+            "not yet clear"
+        );
+        assert_eq!(
+            f.check(at(14.5), Some(at(14.5)), None, &p),
+            [FailsafeEvent::Cleared(
+                "Failsafe cleared: delay within bounds"
+            )]
+        );
+        assert_eq!(f.delay_violation(), None);
+    }
+
+    #[test]
+    fn gcs_heartbeat_loss_acts_only_on_an_armed_vehicle_and_only_the_counted_station() {
+        let mut f = Failsafes::default();
+        let p = params();
+        assert!(
+            f.check(at(100.0), None, None, &p).is_empty(),
+            "none seen yet"
+        );
+        f.gcs_heartbeat(255, at(0.0), None);
+        f.gcs_heartbeat(7, at(4.0), None); // not the first seen: does not count
+        let events = f.check(at(5.5), None, None, &p);
+        assert_eq!(events.len(), 2, "{events:?}");
+        assert!(matches!(&events[0], FailsafeEvent::Announced(t) if t.contains("GCS 255")));
+        assert_eq!(
+            events[1],
+            FailsafeEvent::Act {
+                action: FailsafeAction::Hold,
+                what: "GCS",
+                only_if_armed: true,
+            }
+        );
+        f.gcs_heartbeat(255, at(6.0), None);
+        assert_eq!(
+            f.check(at(6.0), None, None, &p),
+            [FailsafeEvent::Cleared(
+                "Failsafe cleared: GCS heartbeat back"
+            )]
+        );
+        f.allow_only(&[42].into_iter().collect());
+        assert!(f.check(at(60.0), None, None, &p).is_empty(), "forgotten");
+    }
+}

@@ -54,11 +54,11 @@ use crate::control::{DelayMonitor, PdLaw, StateSample, Target, ThrustCommand};
 use crate::model::VehicleModel;
 use crate::params::Params;
 use accept::Acceptance;
+use allow_list::GcsAllowList;
 use failsafe::Failsafes;
 use mavlink::dialects::common::*;
 use mavlink::MavHeader;
 use nalgebra::Vector3;
-use std::collections::BTreeSet;
 use std::time::Duration;
 use telemetry::Scheduler;
 
@@ -184,10 +184,8 @@ pub struct Vehicle {
     pending_save: Option<parameters::PendingSave>,
     /// Changes for the runner to carry out (the allow-list to publish).
     effects: Vec<Effect>,
-    /// The ground stations allowed to change state (None: any).
-    allowed_gcs: Option<BTreeSet<u8>>,
-    /// `--allow-gcs`: in force instead of SYSID_MYGCS / SYSID_ENFORCE while set.
-    allowed_gcs_override: Option<BTreeSet<u8>>,
+    /// The ground-station allow-list in force.
+    allow_list: GcsAllowList,
 }
 
 impl Vehicle {
@@ -225,8 +223,7 @@ impl Vehicle {
             pending_set: None,
             pending_save: None,
             effects: Vec::new(),
-            allowed_gcs: params.security.allowed_gcs(),
-            allowed_gcs_override: None,
+            allow_list: GcsAllowList::new(params.security.allowed_gcs()),
             params,
         };
         if !v.params.security.enforce && !v.params.security.allow_gcs.is_empty() {
@@ -365,7 +362,7 @@ impl Vehicle {
                     return;
                 };
                 self.failsafes
-                    .gcs_heartbeat(sysid, self.now, self.allowed_gcs.as_ref());
+                    .gcs_heartbeat(sysid, self.now, self.allow_list.in_force());
             }
             MavMessage::COMMAND_LONG(c) => self.handle_command_long(header, c),
             MavMessage::COMMAND_INT(c) => self.handle_command_int(header, c),

@@ -184,7 +184,7 @@ impl Vehicle {
             self.apply_stream_rates();
         }
         if security_changed {
-            if self.allowed_gcs_override.is_some() {
+            if self.allow_list.is_fixed() {
                 self.say(
                     MavSeverity::MAV_SEVERITY_NOTICE,
                     "SYSID_MYGCS/SYSID_ENFORCE set; --allow-gcs stays in force until restart",

@@ -45,7 +45,7 @@ impl Vehicle {
             Ok(t) => {
                 let _ = self.propose_target(t, "SET_POSITION_TARGET");
             }
-            Err(reason) => self.refuse_target(&reason),
+            Err(reason) => self.refuse_target(reason),
         }
     }
 
@@ -58,20 +58,20 @@ impl Vehicle {
             Ok(t) => {
                 let _ = self.propose_target(t, "SET_POSITION_TARGET_GLOBAL_INT");
             }
-            Err(reason) => self.refuse_target(&reason),
+            Err(reason) => self.refuse_target(reason),
         }
     }
 
     /// The preconditions of a ground-station target (our system, GUIDED, armed), said if not met.
     fn guided_target_allowed(&mut self, target_system: u8) -> bool {
         if target_system != SYSTEM_ID {
-            self.refuse_target(&format!(
+            self.refuse_target(format!(
                 "target for system {target_system} ignored (we are {SYSTEM_ID})"
             ));
             return false;
         }
         if self.mode != Mode::Guided {
-            self.refuse_target(&format!("not in GUIDED (mode {})", self.mode.name()));
+            self.refuse_target(format!("not in GUIDED (mode {})", self.mode.name()));
             return false;
         }
         if !self.armed {

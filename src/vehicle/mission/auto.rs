@@ -115,7 +115,7 @@ impl Vehicle {
     pub(super) fn guided_goto(&mut self, item: &Item) -> MavMissionResult {
         use MavMissionResult::*;
         if self.mode != Mode::Guided {
-            self.refuse_target(&format!("go-to needs GUIDED (mode {})", self.mode.name()));
+            self.refuse_target(format!("go-to needs GUIDED (mode {})", self.mode.name()));
             return MAV_MISSION_ERROR;
         }
         if !self.armed {
@@ -123,13 +123,13 @@ impl Vehicle {
             return MAV_MISSION_ERROR;
         }
         if let Err(e) = item.check(1) {
-            self.refuse_target(&format!("go-to item: {e:?}"));
+            self.refuse_target(format!("go-to item: {e:?}"));
             return e;
         }
         let position = match item.position(self.origin.as_ref()) {
             Ok(p) => p,
             Err(e) => {
-                self.refuse_target(&format!("go-to: {e}"));
+                self.refuse_target(format!("go-to: {e}"));
                 return MAV_MISSION_DENIED;
             }
         };

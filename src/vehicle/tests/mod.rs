@@ -15,6 +15,7 @@ use super::*;
 use crate::contract;
 use crate::control::Stamp;
 use crate::params::registry;
+use std::collections::BTreeSet;
 
 struct NearGate;
 
