@@ -183,7 +183,7 @@ impl Vehicle {
             self.apply_stream_rates();
         }
         if security_changed {
-            if self.allowed_gcs_override.is_some() {
+            if self.allow_list.is_fixed() {
                 self.say(
                     MavSeverity::MAV_SEVERITY_NOTICE,
                     "SYSID_MYGCS/SYSID_ENFORCE set; --allow-gcs stays in force until restart",
@@ -260,7 +260,7 @@ impl Vehicle {
         // Only uncertified parameters can have changed meanwhile: re-apply onto what is in force.
         match registry::with_value(&self.params, p.name, p.value) {
             Ok(new) => {
-                self.gate = gate;
+                self.acceptance.replace_gate(gate);
                 self.apply_params(new);
                 self.say(
                     MavSeverity::MAV_SEVERITY_INFO,
