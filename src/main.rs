@@ -117,6 +117,7 @@ fn load(path: &PathBuf) -> anyhow::Result<Params> {
 }
 
 async fn run(a: RunArgs) -> anyhow::Result<()> {
+    let shutdown = rovbridge::process::shutdown_signal();
     let params = load(&a.common.params)?;
     let vehicle = make_vehicle(params, &a.common)?;
     let services = services(&a.common)?;
@@ -124,18 +125,12 @@ async fn run(a: RunArgs) -> anyhow::Result<()> {
     let gcs = secure_gcs(gcs, &a.common, services.allow_list_of(&vehicle))?;
     let plant = Link::open(&a.plant).await?;
     println!("rovbridge ready gcs={} plant={}", gcs.local, plant.local);
-    rovbridge::runner::run_with(
-        vehicle,
-        gcs,
-        plant,
-        services,
-        rovbridge::process::shutdown_signal(),
-    )
-    .await?;
+    rovbridge::runner::run_with(vehicle, gcs, plant, services, shutdown).await?;
     Ok(())
 }
 
 async fn sim(a: SimArgs) -> anyhow::Result<()> {
+    let shutdown = rovbridge::process::shutdown_signal();
     let params = load(&a.common.params)?;
     let vehicle = make_vehicle(params, &a.common)?;
     let mut extra = vec!["--speedup".to_string(), a.speedup.to_string()];
@@ -184,7 +179,7 @@ async fn sim(a: SimArgs) -> anyhow::Result<()> {
     let mut demo_result = None;
     let stop = async {
         tokio::select! {
-            _ = rovbridge::process::shutdown_signal() => None,
+            _ = shutdown => None,
             status = child.wait() => Some(status),
             r = demo_done => {
                 demo_result = r;

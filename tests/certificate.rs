@@ -4,6 +4,7 @@
 
 use nalgebra::{Vector3, Vector6};
 use rov_sitl::plant::Plant;
+use rovbridge::axis::Axis;
 use rovbridge::certificate::paper::{verdict, CaseFile, CASES};
 use rovbridge::certificate::{
     axis_plants, certify, certify_axis, load_or_solve, AcceptanceInput, AxisState, AxisStatus,
@@ -77,7 +78,7 @@ fn bluerov2_axes_are_certified_globally_and_decide_targets() {
             reason: Refusal::Speed { axis, .. },
             figure,
         } => {
-            assert_eq!(axis, 2);
+            assert_eq!(axis, Axis::Z);
             assert!(figure > 1.0);
         }
         other => panic!("{other:?}"),
@@ -182,7 +183,7 @@ fn bluerov2_theorem1_is_infeasible_because_alpha_exceeds_the_damping() {
     assert!(matches!(
         r,
         Decision::Refuse {
-            reason: Refusal::NotCertified { axis: 0 },
+            reason: Refusal::NotCertified { axis: Axis::X },
             ..
         }
     ));

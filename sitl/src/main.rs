@@ -78,6 +78,7 @@ fn main() -> anyhow::Result<()> {
 }
 
 async fn run(args: Args, params: Params) -> anyhow::Result<()> {
+    let shutdown = rovbridge_core::process::shutdown_signal();
     let model = params.model()?;
     let mut sim = VehicleSim::new(&params)?;
     let mut link = Link::open(&args.link).await?;
@@ -108,7 +109,6 @@ async fn run(args: Args, params: Params) -> anyhow::Result<()> {
     let sim_now_wall = |w: Instant| -> Nanos {
         (w.duration_since(wall0).as_secs_f64() * args.speedup * 1e9) as Nanos
     };
-    let shutdown = rovbridge_core::process::shutdown_signal();
     tokio::pin!(shutdown);
     loop {
         if end.is_some_and(|e| sim.now() >= e) {

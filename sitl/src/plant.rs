@@ -184,6 +184,7 @@ impl Plant {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rovbridge_core::axis::Axis;
     use std::f64::consts::FRAC_PI_2;
 
     fn params() -> Params {
@@ -225,7 +226,7 @@ mod tests {
     fn thrusts_for(plant: &Plant, wrench: Vector6<f64>) -> DVector<f64> {
         let f = plant.model().allocate(&wrench);
         let got = plant.model().wrench(&f);
-        for i in [0, 1, 2, 5] {
+        for i in Axis::ALL.map(Axis::dof) {
             assert!((got[i] - wrench[i]).abs() < 1e-9, "{got} vs {wrench}");
         }
         f

@@ -4,7 +4,8 @@
 //! allocation and no solving: a handful of comparisons per axis (benchmarked in
 //! `benches/certificate.rs`).
 
-use super::{Certificate, Formulation, AXIS_NAMES};
+use super::{Certificate, Formulation};
+use crate::axis::Axis;
 use serde::{Deserialize, Serialize};
 
 /// The state of one axis when a target arrives.
@@ -33,8 +34,8 @@ pub struct AcceptanceInput {
 pub enum Refusal {
     /// No certificate for this axis (solve failed, infeasible, not controlled).
     NotCertified {
-        /// Axis index (x, y, z, yaw).
-        axis: usize,
+        /// The axis.
+        axis: Axis,
     },
     /// An input is NaN or infinite.
     NonFinite,
@@ -58,8 +59,8 @@ pub enum Refusal {
     },
     /// `global`: |v| above the certified speed bound.
     Speed {
-        /// Axis index.
-        axis: usize,
+        /// The axis.
+        axis: Axis,
         /// |v|.
         speed: f64,
         /// Bound.
@@ -83,8 +84,8 @@ pub enum Refusal {
     },
     /// `theorem1`: Gamma_delta > 1 (the state is outside the estimated DOA).
     Gamma {
-        /// Axis index.
-        axis: usize,
+        /// The axis.
+        axis: Axis,
         /// Gamma_delta.
         gamma: f64,
     },
@@ -93,7 +94,7 @@ pub enum Refusal {
 impl std::fmt::Display for Refusal {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match *self {
-            Self::NotCertified { axis } => write!(f, "no certificate for {}", AXIS_NAMES[axis]),
+            Self::NotCertified { axis } => write!(f, "no certificate for {axis}"),
             Self::NonFinite => write!(f, "state or delay not finite"),
             Self::Delay { delay, d1, d2 } => {
                 write!(f, "delay {delay:.4} s outside [{d1}, {d2}] s")
@@ -101,11 +102,9 @@ impl std::fmt::Display for Refusal {
             Self::DelayRate { rate, mu1, mu2 } => {
                 write!(f, "delay rate {rate:.4} outside [{mu1}, {mu2}]")
             }
-            Self::Speed { axis, speed, bound } => write!(
-                f,
-                "{} speed {speed:.3} above certified {bound:.3}",
-                AXIS_NAMES[axis]
-            ),
+            Self::Speed { axis, speed, bound } => {
+                write!(f, "{axis} speed {speed:.3} above certified {bound:.3}")
+            }
             Self::CoupledNotCertified => write!(f, "no coupled x-y-yaw certificate"),
             Self::CoupledEnergy { energy, bound } => write!(
                 f,
@@ -117,8 +116,7 @@ impl std::fmt::Display for Refusal {
             ),
             Self::Gamma { axis, gamma } => write!(
                 f,
-                "Gamma_delta {gamma:.3} > 1 on {} (outside the DOA estimate)",
-                AXIS_NAMES[axis]
+                "Gamma_delta {gamma:.3} > 1 on {axis} (outside the DOA estimate)"
             ),
         }
     }
@@ -201,10 +199,13 @@ impl Certificate {
         if self.formulation == Formulation::Theorem1 {
             figure = 0.0;
         }
-        for (i, (ax, st)) in self.axes.iter().zip(input.axes.iter()).enumerate() {
+        for (axis, (ax, st)) in Axis::ALL
+            .into_iter()
+            .zip(self.axes.iter().zip(input.axes.iter()))
+        {
             if !ax.certified {
                 return Decision::Refuse {
-                    reason: Refusal::NotCertified { axis: i },
+                    reason: Refusal::NotCertified { axis },
                     figure: f64::NAN,
                 };
             }
@@ -215,11 +216,7 @@ impl Certificate {
                         let f = speed / bound;
                         if f > 1.0 {
                             return Decision::Refuse {
-                                reason: Refusal::Speed {
-                                    axis: i,
-                                    speed,
-                                    bound,
-                                },
+                                reason: Refusal::Speed { axis, speed, bound },
                                 figure: f,
                             };
                         }
@@ -229,7 +226,7 @@ impl Certificate {
                 Formulation::Theorem1 => {
                     let Some((_, sol)) = &ax.theorem1 else {
                         return Decision::Refuse {
-                            reason: Refusal::NotCertified { axis: i },
+                            reason: Refusal::NotCertified { axis },
                             figure: f64::NAN,
                         };
                     };
@@ -237,7 +234,7 @@ impl Certificate {
                         / sol.rho;
                     if gamma > 1.0 {
                         return Decision::Refuse {
-                            reason: Refusal::Gamma { axis: i, gamma },
+                            reason: Refusal::Gamma { axis, gamma },
                             figure: gamma,
                         };
                     }

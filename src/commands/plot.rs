@@ -16,6 +16,7 @@
 //!
 //! Only the SVG backend of plotters is used (no font or image libraries).
 
+use crate::axis::Axis;
 use crate::certificate::{load_or_solve, AxisCertificate, Certificate, Formulation, AXIS_NAMES};
 use crate::control::Target;
 use crate::model::{kinematics, wrap_angle};
@@ -112,9 +113,9 @@ pub fn error_series(samples: &[TrajectorySample], target: &Target) -> ErrorSerie
         let e = target.error(&s.eta);
         let eta_dot = kinematics(&s.eta) * s.nu;
         out.t.push(s.t);
-        for (i, &k) in [0usize, 1, 2, 5].iter().enumerate() {
-            out.e[i].push(e[i]);
-            out.e_dot[i].push(eta_dot[k]);
+        for axis in Axis::ALL {
+            out.e[axis.index()].push(e[axis.index()]);
+            out.e_dot[axis.index()].push(eta_dot[axis.dof()]);
         }
     }
     out

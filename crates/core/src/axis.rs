@@ -2,10 +2,12 @@
 //! controlled by the PD law. Per-axis arrays (`[T; 4]`) are indexed by [`Axis::index`]; the
 //! 6-DOF vectors eta, nu and tau by [`Axis::dof`].
 
+use serde::{Deserialize, Serialize};
 use std::fmt;
 
-/// A controlled axis.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+/// A controlled axis (by its name in files and JSON: `x`, `y`, `z`, `yaw`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Axis {
     /// North (world) / surge (body), m.
     X,

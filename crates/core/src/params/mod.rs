@@ -8,6 +8,7 @@
 
 mod certificate;
 mod control;
+mod delay_spec;
 mod error;
 mod link;
 mod sections;
@@ -25,10 +26,10 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 use crate::model::VehicleModel;
+pub use delay_spec::{parse_delay_spec, DelaySpec, DELAY_SPEC_GRAMMAR, SOUND_SPEED};
 pub use link::{
-    parse_delay_spec, parse_directed, parse_directed_delay, parse_directed_probability,
-    parse_probability, DelaySpec, Directed, LinkDirectionName, LinkDirectionParams,
-    LinkModelParams, LinkOverride, DELAY_SPEC_GRAMMAR, SOUND_SPEED,
+    parse_directed, parse_directed_delay, parse_directed_probability, parse_probability, Directed,
+    LinkDirectionName, LinkDirectionParams, LinkModelParams, LinkOverride,
 };
 
 /// Everything a parameter file holds.

@@ -1,0 +1,216 @@
+//! MAVLink 2 signing keys: the 32-byte secret (redacted in `Debug`, zeroed when dropped), how
+//! it is read from and written to a key file (raw bytes or hex, mode 0600, atomically), and
+//! where a bridge keeps it by default.
+
+use mavlink::{SigningConfig, SigningData};
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// Length of a MAVLink 2 signing key (bytes).
+pub const KEY_LEN: usize = 32;
+
+/// A 32-byte MAVLink 2 signing key. Its `Debug` is redacted and it is zeroed when dropped.
+#[derive(Clone, PartialEq, Eq)]
+pub struct SigningKey([u8; KEY_LEN]);
+
+impl fmt::Debug for SigningKey {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("SigningKey(<redacted>)")
+    }
+}
+
+impl Drop for SigningKey {
+    fn drop(&mut self) {
+        zero(&mut self.0);
+    }
+}
+
+/// Zeroes key material in a way the compiler does not elide.
+fn zero(bytes: &mut [u8]) {
+    for b in bytes.iter_mut() {
+        // SAFETY: `b` is a valid, aligned, exclusive reference into the slice; the volatile
+        // write only keeps the compiler from eliding the zeroing.
+        unsafe { std::ptr::write_volatile(b, 0) };
+    }
+}
+
+const HEX: &[u8; 16] = b"0123456789abcdef";
+
+/// Where the key of a bridge run on `params_file` is kept when no `--signing-key` file is
+/// given: beside it, `NAME.signing.key` for `NAME.toml`.
+pub fn default_key_file(params_file: &Path) -> PathBuf {
+    params_file.with_extension("signing.key")
+}
+
+/// Why key material could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum KeyFormatError {
+    /// Neither 32 raw bytes nor 64 hex digits.
+    #[error("expected 32 raw bytes or 64 hex digits, found {0} bytes")]
+    Length(usize),
+    /// 64 characters, but not all hex digits.
+    #[error("64 characters but not all hex digits")]
+    NotHex,
+    /// The all-zero key means "signing off" in SETUP_SIGNING and cannot be a key.
+    #[error("the all-zero key turns signing off and cannot be used as a key")]
+    Zero,
+}
+
+/// A key file that could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum KeyError {
+    /// The file could not be read.
+    #[error("signing key file {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The file's contents are not a key.
+    #[error("signing key file {path}: {source}")]
+    Format {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        source: KeyFormatError,
+    },
+}
+
+impl SigningKey {
+    /// A key from its 32 bytes (the all-zero key is allowed here: SETUP_SIGNING uses it).
+    pub fn from_bytes(bytes: [u8; KEY_LEN]) -> Self {
+        Self(bytes)
+    }
+
+    /// Parses key material: exactly 32 raw bytes, or 64 hex digits (surrounding whitespace
+    /// ignored). The all-zero key is refused.
+    pub fn parse(contents: &[u8]) -> Result<Self, KeyFormatError> {
+        let mut key = [0u8; KEY_LEN];
+        if contents.len() == KEY_LEN {
+            key.copy_from_slice(contents);
+        } else {
+            let text = contents.trim_ascii();
+            if text.len() != 2 * KEY_LEN {
+                return Err(KeyFormatError::Length(contents.len()));
+            }
+            for (k, pair) in key.iter_mut().zip(text.chunks_exact(2)) {
+                let hi = hex_digit(pair[0]).ok_or(KeyFormatError::NotHex)?;
+                let lo = hex_digit(pair[1]).ok_or(KeyFormatError::NotHex)?;
+                *k = (hi << 4) | lo;
+            }
+        }
+        let key = Self(key);
+        if key.is_zero() {
+            return Err(KeyFormatError::Zero);
+        }
+        Ok(key)
+    }
+
+    /// Reads a key file if there is one (`None` when `path` does not exist); see
+    /// [`SigningKey::from_file`].
+    pub fn from_file_if_exists(path: &Path) -> Result<Option<Self>, KeyError> {
+        match Self::from_file(path) {
+            Err(KeyError::Io { source, .. }) if source.kind() == std::io::ErrorKind::NotFound => {
+                Ok(None)
+            }
+            other => other.map(Some),
+        }
+    }
+
+    /// Writes the key as 64 hex digits into `path`, atomically: a temporary file beside it,
+    /// created with mode 0600 and synced, is renamed over it.
+    pub fn save(&self, path: &Path) -> std::io::Result<()> {
+        use std::io::Write;
+        let dir = path
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        let name = path.file_name().ok_or_else(|| {
+            std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file name")
+        })?;
+        let tmp = dir.join(format!(
+            ".{}.tmp{}",
+            name.to_string_lossy(),
+            std::process::id()
+        ));
+        let _ = std::fs::remove_file(&tmp); // left over by a write that died
+        let mut options = std::fs::OpenOptions::new();
+        options.write(true).create_new(true);
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::OpenOptionsExt;
+            options.mode(0o600);
+        }
+        let mut file = options.open(&tmp)?;
+        let mut text = [b'\n'; 2 * KEY_LEN + 1];
+        for (pair, b) in text.chunks_exact_mut(2).zip(self.0.iter()) {
+            pair[0] = HEX[usize::from(b >> 4)];
+            pair[1] = HEX[usize::from(b & 0xF)];
+        }
+        let written = file.write_all(&text).and_then(|()| file.sync_all());
+        zero(&mut text);
+        if let Err(e) = written.and_then(|()| std::fs::rename(&tmp, path)) {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(e);
+        }
+        // The rename itself survives a power cut only once the directory is synced.
+        if let Ok(d) = std::fs::File::open(dir) {
+            let _ = d.sync_all();
+        }
+        Ok(())
+    }
+
+    /// Reads a key file (see [`SigningKey::parse`]). Warns, without the key, when the file can
+    /// be read by group or others.
+    pub fn from_file(path: &Path) -> Result<Self, KeyError> {
+        let io = |source| KeyError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let mut contents = std::fs::read(path).map_err(io)?;
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            if let Ok(meta) = std::fs::metadata(path) {
+                if meta.permissions().mode() & 0o077 != 0 {
+                    tracing::warn!(
+                        file = %path.display(),
+                        "signing key file is readable by group or others (chmod 600 it)"
+                    );
+                }
+            }
+        }
+        let key = Self::parse(&contents);
+        contents.iter_mut().for_each(|b| *b = 0);
+        key.map_err(|source| KeyError::Format {
+            path: path.to_path_buf(),
+            source,
+        })
+    }
+
+    /// Whether this is the all-zero key ("signing off" in SETUP_SIGNING).
+    pub fn is_zero(&self) -> bool {
+        self.0.iter().all(|&b| b == 0)
+    }
+
+    /// The key bytes. Only for signing code and tests: never log or send them.
+    pub fn expose(&self) -> &[u8; KEY_LEN] {
+        &self.0
+    }
+
+    /// rust-mavlink signing data for an [`Encoder`](super::Encoder) using this key (signs
+    /// outgoing frames as link `link_id`).
+    pub fn signing_data(&self, link_id: u8) -> SigningData {
+        SigningData::from_config(SigningConfig::new(self.0, link_id, true, false))
+    }
+}
+
+fn hex_digit(c: u8) -> Option<u8> {
+    match c {
+        b'0'..=b'9' => Some(c - b'0'),
+        b'a'..=b'f' => Some(c - b'a' + 10),
+        b'A'..=b'F' => Some(c - b'A' + 10),
+        _ => None,
+    }
+}
