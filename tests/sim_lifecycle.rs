@@ -9,21 +9,19 @@ use std::time::Duration;
 use tokio::io::{AsyncBufReadExt, BufReader};
 use tokio::process::Command;
 
-/// Starts `rovbridge sim` and returns it with the simulator's pid (from its ready line).
+/// Starts `rovbridge sim --lockstep` and returns it with the simulator's pid (from its ready
+/// line).
 async fn start() -> (tokio::process::Child, i32) {
-    start_in(Command::new(rovbridge_bin())).await
+    start_in(Command::new(rovbridge_bin()), &["--lockstep"]).await
 }
 
-/// [`start`] with a command set up beforehand (e.g. in a process group of its own).
-async fn start_in(mut command: Command) -> (tokio::process::Child, i32) {
+/// [`start`] with a command set up beforehand (e.g. in a process group of its own) and the
+/// given further flags (none: real time, as a user at a terminal runs it).
+async fn start_in(mut command: Command, flags: &[&str]) -> (tokio::process::Child, i32) {
     let mut child = command
-        .args([
-            "sim",
-            "--lockstep",
-            "--gcs",
-            "udpout:127.0.0.1:9",
-            "--params",
-        ])
+        .arg("sim")
+        .args(flags)
+        .args(["--gcs", "udpout:127.0.0.1:9", "--params"])
         .arg(default_params())
         .arg("--sitl")
         .arg(sitl_bin())
@@ -85,10 +83,11 @@ async fn ctrl_c_to_the_process_group_stops_cleanly_every_time() {
     for run in 0..20 {
         let mut command = Command::new(rovbridge_bin());
         command.process_group(0);
-        let (mut child, sitl) = start_in(command).await;
+        let (mut child, sitl) = start_in(command, &[]).await;
         let group = child.id().unwrap() as i32;
-        // Vary the moment a little, so the signal lands at different points of the loop.
-        tokio::time::sleep(Duration::from_millis(20 * (run % 5))).await;
+        // Real time, flying: vary the moment, so the signal lands at different points of the
+        // bridge's and the simulator's loops.
+        tokio::time::sleep(Duration::from_millis(100 + 50 * (run % 5))).await;
         // SAFETY: killpg(2) on the process group of our own child.
         assert_eq!(unsafe { libc::killpg(group, libc::SIGINT) }, 0);
         let status = tokio::time::timeout(Duration::from_secs(10), child.wait())
@@ -121,5 +120,30 @@ async fn a_simulator_crash_is_reported() {
     assert!(
         !status.success(),
         "a crashed simulator must be an error: {status}"
+    );
+}
+
+/// A log that goes to a pipe or a file (a CI job, `2> log`) is plain text: ANSI colour codes
+/// only on a terminal.
+#[tokio::test]
+async fn a_piped_log_has_no_colour_codes() {
+    let mut command = Command::new(rovbridge_bin());
+    command.stderr(std::process::Stdio::piped());
+    let (mut child, _sitl) = start_in(command, &["--lockstep"]).await;
+    // SAFETY: kill(2) on our own child.
+    unsafe { libc::kill(child.id().unwrap() as i32, libc::SIGTERM) };
+    let mut log = String::new();
+    let mut stderr = child.stderr.take().unwrap();
+    tokio::time::timeout(Duration::from_secs(10), async {
+        use tokio::io::AsyncReadExt;
+        stderr.read_to_string(&mut log).await.unwrap();
+    })
+    .await
+    .expect("the log ends when the bridge exits");
+    let _ = child.wait().await;
+    assert!(log.contains("INFO"), "the bridge logged: {log}");
+    assert!(
+        !log.contains('\u{1b}'),
+        "escape codes in a piped log: {log:?}"
     );
 }

@@ -98,3 +98,21 @@ fn missing_modules<'a>(
         }
     ))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_missing_package_is_named() {
+        let python = "python3";
+        assert!(missing_modules(python, [("json", "json")].into_iter()).is_ok());
+        let e = missing_modules(
+            python,
+            [("json", "json"), ("no_such_module_xyz", "no-such-package")].into_iter(),
+        )
+        .unwrap_err();
+        assert!(e.contains("no-such-package") && !e.contains("json,"), "{e}");
+        assert!(e.contains("scripts/test"), "{e}");
+    }
+}
