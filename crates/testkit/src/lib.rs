@@ -381,19 +381,7 @@ impl Gcs {
 
     /// Sends a LOCAL_NED position + yaw target.
     pub fn target(&mut self, frame: MavFrame, mask: u16, xyz: [f32; 3], yaw: f32) {
-        self.send(&MavMessage::SET_POSITION_TARGET_LOCAL_NED(
-            SET_POSITION_TARGET_LOCAL_NED_DATA {
-                x: xyz[0],
-                y: xyz[1],
-                z: xyz[2],
-                yaw,
-                type_mask: PositionTargetTypemask::from_bits_truncate(mask),
-                coordinate_frame: frame,
-                target_system: 1,
-                target_component: 1,
-                ..Default::default()
-            },
-        ));
+        self.send(&harness::local_target(frame, mask, xyz, yaw));
     }
 
     /// Sends a LOCAL_NED position + yaw target until it is accepted (the gate refuses while the
