@@ -2,8 +2,16 @@
 //!
 //! Each echo from the vehicle says which command is in force (the stamp of the state sample it
 //! was computed from) and when it took effect, both on the vehicle clock, so
-//! `d = applied - origin` is exact. The rate d_dot is the least-squares slope of d over a short
-//! window of distinct commands, which is robust to jitter and to lost samples.
+//! `d = applied - origin` is exact. The rate d_dot is the least-squares slope of the successive
+//! per-command delays over the last [`RATE_WINDOW_S`] (at least [`MIN_POINTS`] commands over
+//! [`MIN_SPAN_S`]): short enough to follow what the theorem bounds (a delay oscillating at
+//! 2 Hz is seen at 0.76 of its peak rate; a 1 s slope averaged it away), long enough that a
+//! millisecond of scheduling jitter moves it by about 0.01. Its resolution is stated
+//! ([`DelayMonitor::rate_resolution`]): stamps are whole microseconds, so each delay is known to
+//! 2 µs, and the bound it puts on the slope is checked with the rate.
+//!
+//! Between two commands the force in force keeps ageing (zero-order hold): the largest age of
+//! the force, `applied_k - origin_{k-1}`, is checked against d2 too ([`Violation::ForceAge`]).
 
 use super::Stamp;
 use crate::contract::Echo;
@@ -48,6 +56,30 @@ pub enum Violation {
         /// The bound (s/s).
         mu1: f64,
     },
+    /// The previous command was in force until its state was older than d2 (the zero-order
+    /// hold ages the force between commands).
+    ForceAge {
+        /// The age the force reached (s).
+        age: f64,
+        /// The bound (s).
+        d2: f64,
+    },
+    /// The bridge itself did not run for longer than d2 plus a margin (a scheduler stall): no
+    /// command could be computed meanwhile.
+    Stall {
+        /// How long the bridge did not run (s).
+        gap: f64,
+        /// The limit, d2 plus the margin (s).
+        limit: f64,
+    },
+}
+
+impl Violation {
+    /// Whether this breaks a bound the `global` certificate assumes (d1 it does not): those are
+    /// acted on at once, with no grace.
+    pub fn breaks_certified_bound(&self) -> bool {
+        !matches!(self, Self::BelowD1 { .. })
+    }
 }
 
 impl std::fmt::Display for Violation {
@@ -67,6 +99,18 @@ impl std::fmt::Display for Violation {
                 limit * 1e3
             ),
             Self::RateBelowMu1 { rate, mu1 } => write!(f, "delay rate {rate:.3} < mu1 {mu1:.3}"),
+            Self::ForceAge { age, d2 } => write!(
+                f,
+                "force in force {:.0}ms old > d2 {:.0}ms",
+                age * 1e3,
+                d2 * 1e3
+            ),
+            Self::Stall { gap, limit } => write!(
+                f,
+                "bridge stalled {:.0}ms > d2 + margin {:.0}ms",
+                gap * 1e3,
+                limit * 1e3
+            ),
         }
     }
 }
@@ -80,15 +124,25 @@ pub struct DelayMonitor {
     history: VecDeque<(f64, f64)>,
     last_origin: Option<Stamp>,
     rate: Option<f64>,
+    /// The bound the microsecond stamps put on the error of `rate` (s/s).
+    resolution: f64,
+    /// The largest age the previous command's force reached: this command's applied time minus
+    /// the previous one's origin (s).
+    force_age: Option<f64>,
 }
 
 /// Margin (s) on top of d2 before a gap between state samples counts as a delay violation: two
 /// sample periods at 20 Hz, so one lost sample is not a violation.
 pub const SAMPLE_GAP_MARGIN_S: f64 = 0.1;
 
-/// Fewest points, and shortest span (s), for a rate estimate.
-const MIN_POINTS: usize = 10;
-const MIN_SPAN_S: f64 = 0.5;
+/// The window of the rate (s): the successive commands of the last 0.2 s.
+pub const RATE_WINDOW_S: f64 = 0.2;
+/// Fewest commands for a rate estimate.
+pub const MIN_POINTS: usize = 5;
+/// Shortest span (s) for a rate estimate.
+pub const MIN_SPAN_S: f64 = 0.08;
+/// Error of one measured delay: two stamps of whole microseconds (s).
+const DELAY_QUANTUM_S: f64 = 2e-6;
 
 impl DelayMonitor {
     /// A monitor for `bounds`, estimating the rate over `window_s` seconds.
@@ -99,6 +153,8 @@ impl DelayMonitor {
             history: VecDeque::new(),
             last_origin: None,
             rate: None,
+            resolution: 0.0,
+            force_age: None,
         }
     }
 
@@ -113,6 +169,7 @@ impl DelayMonitor {
         if self.last_origin.is_some_and(|o| echo.origin <= o) {
             return false;
         }
+        self.force_age = self.last_origin.map(|o| echo.applied.secs_since(o));
         self.last_origin = Some(echo.origin);
         let t = echo.applied.as_secs_f64();
         self.history.push_back((t, echo.delay()));
@@ -123,11 +180,16 @@ impl DelayMonitor {
         {
             self.history.pop_front();
         }
-        self.rate = self.slope();
+        (self.rate, self.resolution) = match self.slope() {
+            Some((rate, resolution)) => (Some(rate), resolution),
+            None => (None, 0.0),
+        };
         true
     }
 
-    fn slope(&self) -> Option<f64> {
+    /// The least-squares slope of the window, and the largest error the stamps' quantisation
+    /// can put on it: `DELAY_QUANTUM_S * sum |t - mean t| / sum (t - mean t)^2`.
+    fn slope(&self) -> Option<(f64, f64)> {
         let n = self.history.len();
         let span = self.history.back()?.0 - self.history.front()?.0;
         if n < MIN_POINTS || span < MIN_SPAN_S {
@@ -139,12 +201,13 @@ impl DelayMonitor {
             .iter()
             .fold((0.0, 0.0), |(a, b), &(t, d)| (a + t, b + d));
         let (mt, md) = (st / nf, sd / nf);
-        let (mut num, mut den) = (0.0, 0.0);
+        let (mut num, mut den, mut abs) = (0.0, 0.0, 0.0);
         for &(t, d) in &self.history {
             num += (t - mt) * (d - md);
             den += (t - mt) * (t - mt);
+            abs += (t - mt).abs();
         }
-        (den > 0.0).then(|| num / den)
+        (den > 0.0).then(|| (num / den, DELAY_QUANTUM_S * abs / den))
     }
 
     /// The delay of the command in force (s), if any echo arrived.
@@ -155,6 +218,17 @@ impl DelayMonitor {
     /// The delay rate d_dot (s/s), once the window holds enough commands.
     pub fn rate(&self) -> Option<f64> {
         self.rate
+    }
+
+    /// The resolution of [`DelayMonitor::rate`] (s/s): its largest error from the stamps'
+    /// microsecond quantisation (about 1e-4 at 50 Hz).
+    pub fn rate_resolution(&self) -> f64 {
+        self.resolution
+    }
+
+    /// The largest age the force of the previous command reached before this one took effect (s).
+    pub fn force_age(&self) -> Option<f64> {
+        self.force_age
     }
 
     /// The first bound the latest measurement breaks, if any.
@@ -168,14 +242,19 @@ impl DelayMonitor {
                 return Some(Violation::BelowD1 { delay: d, d1: b.d1 });
             }
         }
+        if let Some(age) = self.force_age.filter(|&a| a > b.d2) {
+            return Some(Violation::ForceAge { age, d2: b.d2 });
+        }
         if let Some(r) = self.rate {
-            if r > b.mu2 {
+            // Outside unless the whole interval the resolution allows is inside the bounds.
+            let res = self.resolution;
+            if r + res > b.mu2 {
                 return Some(Violation::RateAboveMu2 {
                     rate: r,
                     mu2: b.mu2,
                 });
             }
-            if r < b.mu1 {
+            if r - res < b.mu1 {
                 return Some(Violation::RateBelowMu1 {
                     rate: r,
                     mu1: b.mu1,
@@ -188,8 +267,19 @@ impl DelayMonitor {
     /// The violation of a sample gap: `gap` seconds without a state sample is more than d2 plus
     /// [`SAMPLE_GAP_MARGIN_S`], so the force in force is older than the certificate allows.
     pub fn gap_violation(&self, gap: f64) -> Option<Violation> {
-        let limit = self.bounds.d2 + SAMPLE_GAP_MARGIN_S;
+        let limit = self.gap_limit();
         (gap > limit).then_some(Violation::NoSample { gap, limit })
+    }
+
+    /// The violation of a stall of the bridge itself: it did not run for `gap` seconds, more
+    /// than d2 plus [`SAMPLE_GAP_MARGIN_S`].
+    pub fn stall_violation(&self, gap: f64) -> Option<Violation> {
+        let limit = self.gap_limit();
+        (gap > limit).then_some(Violation::Stall { gap, limit })
+    }
+
+    fn gap_limit(&self) -> f64 {
+        self.bounds.d2 + SAMPLE_GAP_MARGIN_S
     }
 
     /// Forgets everything (the vehicle restarted: its clock and commands are new).
@@ -197,6 +287,8 @@ impl DelayMonitor {
         self.history.clear();
         self.last_origin = None;
         self.rate = None;
+        self.resolution = 0.0;
+        self.force_age = None;
     }
 }
 
@@ -277,5 +369,57 @@ mod tests {
             m.violation(),
             Some(Violation::RateAboveMu2 { .. })
         ));
+    }
+    #[test]
+    fn a_2_hz_oscillation_is_seen_by_the_short_window_and_averaged_away_by_a_long_one() {
+        // d = 150 + 48 sin(4 pi t) ms: peak rate 0.6 s/s, six times mu2.
+        let d = |t: f64| 0.150 + 0.048 * (4.0 * std::f64::consts::PI * t).sin();
+        let mut short = DelayMonitor::new(bounds(), RATE_WINDOW_S);
+        let mut long = DelayMonitor::new(bounds(), 1.0);
+        let (mut caught_at, mut long_max) = (None, 0.0f64);
+        for k in 0..100 {
+            let t = k as f64 * 0.02;
+            short.observe(&echo(t, d(t)));
+            long.observe(&echo(t, d(t)));
+            if caught_at.is_none()
+                && matches!(short.violation(), Some(Violation::RateAboveMu2 { .. }))
+            {
+                caught_at = Some(t);
+            }
+            if t >= 1.0 {
+                long_max = long_max.max(long.rate().unwrap_or(0.0).abs());
+            }
+        }
+        assert!(
+            caught_at.is_some_and(|t| t < 0.5),
+            "caught at {caught_at:?}"
+        );
+        assert!(
+            long_max < 0.1,
+            "the 1 s slope reads {long_max}: it cannot see it"
+        );
+    }
+
+    #[test]
+    fn the_rate_states_its_resolution() {
+        let mut m = DelayMonitor::new(bounds(), RATE_WINDOW_S);
+        for k in 0..20 {
+            m.observe(&echo(k as f64 * 0.02, 0.05));
+        }
+        let res = m.rate_resolution();
+        // Ten commands over 0.18 s, each delay known to 2 µs: about 3e-5 s/s.
+        assert!(res > 1e-5 && res < 1e-4, "{res}");
+    }
+
+    #[test]
+    fn the_age_the_held_force_reaches_is_checked_against_d2() {
+        let mut m = DelayMonitor::new(bounds(), RATE_WINDOW_S);
+        m.observe(&echo(1.0, 0.15));
+        assert_eq!(m.force_age(), None);
+        // The next command takes effect 60 ms after the first: the first one's force was
+        // 1.21 - 1.0 = 210 ms old by then, though each delay alone is 150 ms.
+        m.observe(&echo(1.06, 0.15));
+        assert!((m.force_age().unwrap() - 0.21).abs() < 1e-6);
+        assert!(matches!(m.violation(), Some(Violation::ForceAge { .. })));
     }
 }

@@ -6,7 +6,7 @@
 mod delay;
 mod pd;
 
-pub use delay::{DelayMonitor, Violation};
+pub use delay::{DelayMonitor, Violation, RATE_WINDOW_S};
 pub use pd::{PdLaw, Target, ThrustCommand};
 
 use nalgebra::Vector6;
