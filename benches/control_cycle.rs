@@ -50,6 +50,7 @@ fn control_cycle(c: &mut Criterion) {
                 &f.inbound.message,
             );
         }
+        v.step(Duration::from_micros(k * 20_000));
         v.drain().for_each(drop);
         k += 1;
     }
@@ -71,6 +72,7 @@ fn control_cycle(c: &mut Criterion) {
             for f in dec.decode_all(&bytes) {
                 v.handle_plant(now, &f.inbound.header, &f.inbound.message);
             }
+            v.step(now);
             let mut out = 0usize;
             for (dest, m) in v.drain() {
                 if dest == Dest::Plant && matches!(m, MavMessage::HIL_ACTUATOR_CONTROLS(_)) {
@@ -81,7 +83,7 @@ fn control_cycle(c: &mut Criterion) {
         })
     });
     let bounds = Params::load(params_path()).unwrap().delay;
-    let mut mon = DelayMonitor::new(bounds, 1.0);
+    let mut mon = DelayMonitor::new(bounds, rovbridge::control::RATE_WINDOW_S);
     let mut n = 1u64;
     c.bench_function("delay_measure_and_monitor", |b| {
         b.iter(|| {

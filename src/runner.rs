@@ -1,6 +1,7 @@
 //! I/O: runs a [`Vehicle`] on its two links until shutdown. Every inbound message is handed to
 //! the vehicle, and its outbox is flushed at once, so a state sample's command leaves in the
-//! same wake-up as the sample arrived.
+//! same wake-up as the sample arrived; plant messages already queued are handed over first and
+//! answered by one control step ([`Vehicle::step`]), from the newest sample.
 //!
 //! What the vehicle asks for that takes longer than a control cycle ([`Request`]: solving a
 //! certificate, writing the parameter file) runs on tokio's blocking pool; its outcome comes back
@@ -141,7 +142,10 @@ pub async fn run_with(
                     if steps.is_some() {
                         from_plant = Some((plant.rx.arrival(), SystemTime::now()));
                     }
-                    vehicle.handle_plant(start.elapsed(), &m.header, &m.message)
+                    vehicle.handle_plant(start.elapsed(), &m.header, &m.message);
+                    // Everything already queued first: one command, from the newest sample.
+                    hand_over_queued(&mut vehicle, &mut plant.rx, start).await?;
+                    vehicle.step(start.elapsed());
                 }
                 Err(e) => stop_if_fatal(e)?,
             },
@@ -292,6 +296,25 @@ pub fn save(path: &Path, params: &Params) -> Result<Vec<String>, String> {
         std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))?;
     }
     Ok(changed.into_iter().map(String::from).collect())
+}
+
+/// Hands `vehicle` every plant message already received, without waiting for more, so that
+/// its next control step answers only the newest sample.
+async fn hand_over_queued(
+    vehicle: &mut Vehicle,
+    rx: &mut crate::link::LinkRx,
+    start: Instant,
+) -> Result<(), LinkError> {
+    loop {
+        tokio::select! {
+            biased;
+            m = rx.recv() => match m {
+                Ok(m) => vehicle.handle_plant(start.elapsed(), &m.header, &m.message),
+                Err(e) => stop_if_fatal(e)?,
+            },
+            () = std::future::ready(()) => return Ok(()),
+        }
+    }
 }
 
 /// A fatal link error ends the run ([`LinkError::is_fatal`]); a transient one is logged.

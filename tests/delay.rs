@@ -79,9 +79,10 @@ fn acoustic_delay_follows_the_vehicle() {
 
 #[test]
 fn delay_above_d2_raises_refuses_acts_and_clears() {
-    // One-way 50..130 ms over a 40 s period: the round trip peaks at 260 ms > d2 = 200 ms while
-    // its rate stays below 0.04 s/s.
-    let mut p = params_with("sine:90:40:40");
+    // One-way 20..130 ms over a 40 s period: the round trip starts at 150 ms (its force at most
+    // 170 ms old with the 20 ms hold) and peaks at 260 ms > d2 = 200 ms while its rate stays
+    // below 0.02 s/s.
+    let mut p = params_with("sine:75:55:40");
     p.failsafe.delay_grace = 1.0;
     p.failsafe.delay_clear = 2.0;
     let mut l = Loop::new(&p);
@@ -124,8 +125,8 @@ fn delay_above_d2_raises_refuses_acts_and_clears() {
 fn delay_rate_above_mu2_raises_the_failsafe() {
     // One-way 10..90 ms over 2 s: the round trip rises at up to 0.25 s/s > mu2 = 0.1 in its
     // first half-period, while the delay itself stays below 180 ms < d2.
+    // Not armed: arming is refused once the failsafe is up, and the monitor runs either way.
     let mut l = Loop::new(&params_with("sine:50:40:2"));
-    l.arm_guided();
     l.run_until(10.0, |l| l.bridge.in_failsafe());
     assert!(l.bridge.in_failsafe(), "rate above mu2 raised no failsafe");
     assert!(l.texts.iter().any(|t| t.contains("mu2")), "{:?}", l.texts);

@@ -153,6 +153,7 @@ fn a_restarted_vehicle_is_taken_back_without_stale_commands() {
                     .handle_plant(now, &f.inbound.header, &f.inbound.message);
             }
         }
+        l.bridge.step(now);
         l.bridge.tick(now);
         let plant_msgs: Vec<_> = l
             .bridge

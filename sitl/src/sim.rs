@@ -52,6 +52,23 @@ pub enum LogEvent {
         /// The stamp in force (µs).
         in_force_us: u64,
     },
+    /// A command arrived already older than the maximum age announced with it: it is the
+    /// command in force (the echo says so) but its thrust is zero.
+    TooOld {
+        /// Its stamp (µs).
+        origin_us: u64,
+        /// Its age when it arrived (µs).
+        age_us: u64,
+        /// The bound announced with it (µs).
+        bound_us: u64,
+    },
+    /// The command in force reached its maximum age: thrust zeroed.
+    Expired {
+        /// Its stamp (µs).
+        origin_us: u64,
+        /// When (µs): its stamp plus the bound.
+        at_us: u64,
+    },
     /// No command for the timeout: thrust zeroed.
     Timeout {
         /// When (µs).
@@ -80,6 +97,8 @@ pub struct VehicleSim {
     command_timeout: Nanos,
     in_force: Option<(WireCommand, Stamp)>,
     timed_out: bool,
+    /// The thrust of the command in force has been zeroed for its age.
+    expired: bool,
     /// State delay each recent sample saw when first delivered (stamp µs, ms), for the log.
     state_delays: std::collections::VecDeque<(u64, f64)>,
     events: BinaryHeap<Reverse<(Nanos, u64, usize)>>,
@@ -120,6 +139,7 @@ impl VehicleSim {
             command_timeout: nanos(params.sitl.command_timeout),
             in_force: None,
             timed_out: false,
+            expired: false,
             state_delays: Default::default(),
             events: BinaryHeap::new(),
             slots: Vec::new(),
@@ -149,7 +169,38 @@ impl VehicleSim {
         if let Some(Reverse((at, _, _))) = self.events.peek() {
             t = t.min(*at);
         }
+        if let Some(at) = self.expiry() {
+            t = t.min(at);
+        }
         t.max(self.now)
+    }
+
+    /// When the thrust of the command in force must be zeroed for its age (ns), if it is armed,
+    /// carries a bound and is not zeroed yet.
+    fn expiry(&self) -> Option<Nanos> {
+        let (cmd, _) = self.in_force.as_ref()?;
+        let bound = cmd.max_age_us.filter(|_| cmd.armed && !self.expired)?;
+        Some(cmd.origin.0.saturating_add(bound).saturating_mul(1000))
+    }
+
+    /// Zeroes the thrust of the command in force once its state is older than its bound.
+    fn check_expiry(&mut self) {
+        let Some(at) = self.expiry().filter(|&at| self.now >= at) else {
+            return;
+        };
+        self.expired = true;
+        self.zero_thrust();
+        if let Some((cmd, _)) = &self.in_force {
+            self.log.push(LogEvent::Expired {
+                origin_us: cmd.origin.0,
+                at_us: at / 1000,
+            });
+        }
+    }
+
+    fn zero_thrust(&mut self) {
+        let n = self.plant.thrusts().len();
+        self.plant.set_thrusts(&DVector::zeros(n));
     }
 
     fn push(&mut self, at: Nanos, e: Event) {
@@ -186,6 +237,7 @@ impl VehicleSim {
     }
 
     fn fire_due(&mut self, out: &mut Vec<Datagram>) {
+        self.check_expiry();
         while let Some(Reverse((at, _, slot))) = self.events.peek().copied() {
             if at > self.now {
                 break;
@@ -295,18 +347,31 @@ impl VehicleSim {
             }
         }
         let applied = Stamp(self.now / 1000);
-        let thrusts = if cmd.armed {
-            cmd.thrusts.clone()
+        let age_us = applied.0.saturating_sub(cmd.origin.0);
+        let too_old = cmd.max_age_us.filter(|&b| cmd.armed && age_us > b);
+        if let Some(bound_us) = too_old {
+            // In force (the echo reports its age to the bridge), with zero thrust.
+            self.zero_thrust();
+            self.log.push(LogEvent::TooOld {
+                origin_us: cmd.origin.0,
+                age_us,
+                bound_us,
+            });
         } else {
-            DVector::zeros(cmd.thrusts.len())
-        };
-        self.plant.set_thrusts(&thrusts);
-        self.log.push(LogEvent::Apply {
-            origin_us: cmd.origin.0,
-            applied_us: applied.0,
-            injected_ms,
-            armed: cmd.armed,
-        });
+            let thrusts = if cmd.armed {
+                cmd.thrusts.clone()
+            } else {
+                DVector::zeros(cmd.thrusts.len())
+            };
+            self.plant.set_thrusts(&thrusts);
+            self.log.push(LogEvent::Apply {
+                origin_us: cmd.origin.0,
+                applied_us: applied.0,
+                injected_ms,
+                armed: cmd.armed,
+            });
+        }
+        self.expired = too_old.is_some();
         self.in_force = Some((cmd, applied));
         self.timed_out = false;
     }
@@ -318,8 +383,7 @@ impl VehicleSim {
         let last = self.in_force.as_ref().map(|(_, a)| a.0 * 1000).unwrap_or(0);
         if self.now.saturating_sub(last) > self.command_timeout {
             self.timed_out = true;
-            let n = self.plant.thrusts().len();
-            self.plant.set_thrusts(&DVector::zeros(n));
+            self.zero_thrust();
             self.log.push(LogEvent::Timeout {
                 at_us: self.now / 1000,
             });

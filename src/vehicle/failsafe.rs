@@ -1,10 +1,15 @@
 //! The failsafes (plant link lost, delay outside the certified bounds, ground-station heartbeat
 //! lost) as a pure state machine: [`Failsafes::check`] takes what the vehicle observed and returns
 //! [`FailsafeEvent`]s, what to say and which action to run; the [`Vehicle`] applies them, in order.
+//!
+//! A broken certified bound (d > d2, the delay rate, the age of the force, a stall of the bridge)
+//! acts at once: there is no grace above a certified bound. `delay_grace` only delays the action
+//! for d < d1, which the `global` certificate does not assume. [`LoopWatch`] watches the bridge's
+//! own period from its clock. Hold holds where the vehicle is when the failsafe fires.
 
 use super::target::{hold_at, surface_at};
 use super::{Mode, Vehicle};
-use crate::control::Violation;
+use crate::control::{DelayMonitor, Violation};
 use crate::params::{FailsafeAction, FailsafeParams};
 use mavlink::dialects::common::MavSeverity;
 use std::collections::BTreeSet;
@@ -53,7 +58,47 @@ pub(super) struct Failsafes {
     gcs_heartbeat: Option<(u8, Duration)>,
 }
 
+/// The bridge's own period: when it last ran, and a stall not yet handed to the failsafes.
+#[derive(Debug, Default)]
+pub(super) struct LoopWatch {
+    last: Option<Duration>,
+    stall: Option<Violation>,
+}
+
+impl LoopWatch {
+    /// The bridge runs at `now`; with the plant link `live`, a gap since it last ran beyond the
+    /// monitor's limit is a stall (kept until [`LoopWatch::take`]).
+    pub(super) fn observe(&mut self, now: Duration, live: bool, delay: &DelayMonitor) {
+        if let Some(last) = self.last.filter(|_| live) {
+            let gap = now.saturating_sub(last).as_secs_f64();
+            if let Some(v) = delay.stall_violation(gap) {
+                self.stall = Some(v);
+            }
+        }
+        self.last = Some(now);
+    }
+
+    /// The stall seen since the last call, if any.
+    pub(super) fn take(&mut self) -> Option<Violation> {
+        self.stall.take()
+    }
+}
+
 impl Failsafes {
+    /// Why a failsafe is active (the first of plant link, delay, ground station), if one is.
+    pub(super) fn active_reason(&self) -> Option<String> {
+        if self.plant.active {
+            return Some("plant link lost".into());
+        }
+        if self.delay.active {
+            return Some(match self.delay_violation {
+                Some(v) => v.to_string(),
+                None => "delay".into(),
+            });
+        }
+        self.gcs.active.then(|| "GCS heartbeat lost".into())
+    }
+
     /// Whether any failsafe is active (HEARTBEAT shows CRITICAL).
     pub(super) fn any_active(&self) -> bool {
         self.delay.active || self.plant.active || self.gcs.active
@@ -130,7 +175,8 @@ impl Failsafes {
                 self.delay_violation = Some(v);
                 events.push(FailsafeEvent::Announced(format!("Failsafe: {v}")));
             }
-            if !self.delay.acted && secs_since(since) >= fs.delay_grace {
+            let at_once = v.breaks_certified_bound();
+            if !self.delay.acted && (at_once || secs_since(since) >= fs.delay_grace) {
                 self.delay.acted = true;
                 events.push(FailsafeEvent::Act {
                     action: fs.delay_action,
@@ -180,8 +226,9 @@ impl Vehicle {
         // The bounds, or a gap between samples so long that the force in force is older than d2.
         let gap = last_sample_at.map(|at| self.now.saturating_sub(at).as_secs_f64());
         let violation = self
-            .delay
-            .violation()
+            .watch
+            .take()
+            .or_else(|| self.delay.violation())
             .or_else(|| gap.and_then(|g| self.delay.gap_violation(g)));
         let events =
             self.failsafes
@@ -214,10 +261,8 @@ impl Vehicle {
                 let _ = self.set_armed(false);
             }
             FailsafeAction::Hold => {
-                let hold = self
-                    .acceptance
-                    .target()
-                    .or_else(|| self.latest.map(|l| hold_at(&l.sample)));
+                // Where the vehicle is now, not the target it was flying to (ArduSub's POSHOLD).
+                let hold = self.latest.map(|l| hold_at(&l.sample));
                 self.acceptance.override_by_failsafe(hold);
                 self.mode = Mode::PosHold;
             }
@@ -278,12 +323,12 @@ mod tests {
     }
 
     #[test]
-    fn delay_acts_once_after_its_grace_and_clears_after_its_clear_time() {
+    fn below_d1_acts_once_after_its_grace_and_clears_after_its_clear_time() {
         let mut f = Failsafes::default();
         let p = params();
-        let v = Violation::AboveD2 {
-            delay: 0.9,
-            d2: 0.5,
+        let v = Violation::BelowD1 {
+            delay: 0.01,
+            d1: 0.02,
         };
         let events = f.check(at(10.0), Some(at(10.0)), Some(v), &p);
         assert!(matches!(&events[..], [FailsafeEvent::Announced(_)]));
@@ -309,6 +354,38 @@ mod tests {
             )]
         );
         assert_eq!(f.delay_violation(), None);
+    }
+
+    #[test]
+    fn a_certified_bound_broken_acts_at_once_whatever_the_grace() {
+        let p = params();
+        let certified = [
+            Violation::AboveD2 {
+                delay: 0.207,
+                d2: 0.2,
+            },
+            Violation::RateAboveMu2 {
+                rate: 0.3,
+                mu2: 0.1,
+            },
+            Violation::ForceAge { age: 0.21, d2: 0.2 },
+            Violation::Stall {
+                gap: 2.0,
+                limit: 0.3,
+            },
+        ];
+        for v in certified {
+            let mut f = Failsafes::default();
+            let events = f.check(at(10.0), Some(at(10.0)), Some(v), &p);
+            assert!(
+                matches!(
+                    &events[..],
+                    [FailsafeEvent::Announced(_), FailsafeEvent::Act { .. }]
+                ),
+                "{v}: {events:?}"
+            );
+            assert_eq!(f.active_reason(), Some(v.to_string()));
+        }
     }
 
     #[test]

@@ -1,8 +1,9 @@
 //! The vehicle endpoint: a synchronous state machine that a ground station sees as an ArduSub
 //! submarine (system 1, component 1) and that drives the real vehicle over the plant link.
 //!
-//! It is fed with messages ([`Vehicle::handle_gcs`], [`Vehicle::handle_plant`]) and clock ticks
-//! ([`Vehicle::tick`]), and leaves what it wants to send in an outbox. It never blocks and never
+//! It is fed with messages ([`Vehicle::handle_gcs`], [`Vehicle::handle_plant`]), control steps
+//! ([`Vehicle::step`]: one command from the newest state sample, after the failsafes) and clock
+//! ticks ([`Vehicle::tick`]), and leaves what it wants to send in an outbox. It never blocks and never
 //! does I/O, so it runs unchanged in the async runner, in tests and under a fuzzer.
 //!
 //! Every position target, whatever creates it, goes through one acceptance point
@@ -47,10 +48,11 @@ pub use decision::{GateAcceptance, GateDecision, GateRefusal, TargetRefusal};
 pub use gate::{cache_dir, CertificateGate};
 pub use mission::{Mission, Progress};
 pub use mode::Mode;
+pub use plant::STAMP_JUMP_S;
 pub use telemetry::ids;
 
 use crate::contract::Echo;
-use crate::control::{DelayMonitor, PdLaw, StateSample, Target, ThrustCommand};
+use crate::control::{DelayMonitor, PdLaw, StateSample, Target, ThrustCommand, RATE_WINDOW_S};
 use crate::params::Params;
 use accept::Acceptance;
 use allow_list::GcsAllowList;
@@ -141,6 +143,8 @@ pub struct Counters {
     pub targets_accepted: u64,
     /// Control steps run.
     pub control_steps: u64,
+    /// State samples refused because their stamp jumped ahead of the bridge's clock.
+    pub jumped_samples: u64,
 }
 
 /// The latest state sample and when (bridge clock) it arrived.
@@ -159,6 +163,12 @@ pub struct Vehicle {
     mode: Mode,
     armed: bool,
     latest: Option<Latest>,
+    /// A sample arrived since the last control step.
+    step_due: bool,
+    /// Samples are being refused for a stamp jump ahead (said once per run of them).
+    refusing_jump: bool,
+    /// The bridge's own period: when it last ran, and the stall it saw.
+    watch: failsafe::LoopWatch,
     pending_echo: Option<Echo>,
     delay: DelayMonitor,
     failsafes: Failsafes,
@@ -195,13 +205,16 @@ impl Vehicle {
     ) -> Result<Self, crate::params::ParamsError> {
         let model = params.model()?;
         let law = PdLaw::new(&params, model);
-        let delay = DelayMonitor::new(params.delay, 1.0);
+        let delay = DelayMonitor::new(params.delay, RATE_WINDOW_S);
         let mut v = Self {
             law,
             acceptance: Acceptance::new(gate),
             mode: Mode::Manual,
             armed: false,
             latest: None,
+            step_due: false,
+            refusing_jump: false,
+            watch: failsafe::LoopWatch::default(),
             pending_echo: None,
             delay,
             failsafes: Failsafes::default(),
@@ -285,6 +298,11 @@ impl Vehicle {
         self.delay.delay()
     }
 
+    /// The measured delay rate d_dot (s/s), once enough commands were seen.
+    pub fn delay_rate(&self) -> Option<f64> {
+        self.delay.rate()
+    }
+
     /// Whether any failsafe is active (HEARTBEAT shows CRITICAL).
     pub fn in_failsafe(&self) -> bool {
         self.failsafes.any_active()
@@ -350,9 +368,17 @@ impl Vehicle {
 
     // ---------------------------------------------------------------- ground-station link
 
+    /// Moves the bridge's clock to `now` (never back) and watches its own period: a gap longer
+    /// than the certificate allows, while the plant link is live, is a stall of the bridge.
+    fn advance_clock(&mut self, now: Duration) {
+        self.now = self.now.max(now);
+        let live = self.latest.is_some();
+        self.watch.observe(self.now, live, &self.delay);
+    }
+
     /// Handles a message from the ground station.
     pub fn handle_gcs(&mut self, now: Duration, header: &MavHeader, msg: &MavMessage) {
-        self.now = self.now.max(now);
+        self.advance_clock(now);
         match msg {
             MavMessage::HEARTBEAT(h) if h.mavtype == MavType::MAV_TYPE_GCS => {
                 // Which ground stations' heartbeats count for the GCS failsafe: see
@@ -427,7 +453,7 @@ impl Vehicle {
 
     /// Runs the streams and the failsafes due at `now`.
     pub fn tick(&mut self, now: Duration) {
-        self.now = self.now.max(now);
+        self.advance_clock(now);
         self.check_failsafes();
         self.mission_tick();
         for id in self.scheduler.due(self.now) {

@@ -177,7 +177,8 @@ impl Vehicle {
         Ok(())
     }
 
-    /// Arms or disarms. Arming needs fresh vehicle state; disarming always works.
+    /// Arms or disarms. Arming needs fresh vehicle state and no failsafe active (the reason is
+    /// said); disarming always works.
     pub fn set_armed(&mut self, arm: bool) -> Result<(), (MavResult, String)> {
         if !arm {
             if self.armed {
@@ -194,6 +195,11 @@ impl Vehicle {
             self.say(MavSeverity::MAV_SEVERITY_WARNING, &r);
             return Err((MavResult::MAV_RESULT_FAILED, r));
         };
+        if let Some(why) = self.failsafes.active_reason() {
+            let r = format!("PreArm: failsafe active: {why}");
+            self.say(MavSeverity::MAV_SEVERITY_WARNING, &r);
+            return Err((MavResult::MAV_RESULT_FAILED, r));
+        }
         self.armed = true;
         self.say(MavSeverity::MAV_SEVERITY_INFO, "Armed");
         if self.mode.is_position_controlled() {

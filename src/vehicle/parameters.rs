@@ -174,7 +174,7 @@ impl Vehicle {
             }
         }
         if new.delay != self.params.delay {
-            self.delay = DelayMonitor::new(new.delay, 1.0);
+            self.delay = DelayMonitor::new(new.delay, crate::control::RATE_WINDOW_S);
         }
         let streams_changed = new.streams != self.params.streams;
         let security_changed = new.security != self.params.security;

@@ -9,7 +9,9 @@
 //!   the vehicle clock, so `d = tc1 - ts1` needs no clock synchronisation.
 //! - Command, bridge -> vehicle: `HIL_ACTUATOR_CONTROLS` with time_usec = the stamp of the state
 //!   sample it was computed from, `controls[i]` = thrust of thruster i normalised by its limit
-//!   in that direction (-1..1), `mode` with SAFETY_ARMED when thrust is allowed.
+//!   in that direction (-1..1), `mode` with SAFETY_ARMED when thrust is allowed, and in the
+//!   upper 32 bits of `flags` the maximum command age (µs, [`WireCommand::max_age_us`]): the
+//!   vehicle zeroes thrust once the state behind the command in force is older than that.
 
 use crate::control::{Stamp, StateSample};
 use crate::model::VehicleModel;
@@ -44,6 +46,23 @@ pub struct WireCommand {
     pub thrusts: DVector<f64>,
     /// Whether the vehicle may apply thrust.
     pub armed: bool,
+    /// The largest age (µs, vehicle clock: now - `origin`) at which the vehicle may apply this
+    /// command's thrust; older, it applies zero. `None`: no bound announced (the vehicle falls
+    /// back on its own command timeout).
+    pub max_age_us: Option<u64>,
+}
+
+/// Bits of HIL_ACTUATOR_CONTROLS `flags` below the maximum command age (the low 32 bits keep
+/// MAVLink's own flags, of which only LOCKSTEP = 1 is defined).
+const MAX_AGE_SHIFT: u32 = 32;
+
+fn max_age_flags(max_age_us: Option<u64>) -> HilActuatorControlsFlags {
+    let us = max_age_us.unwrap_or(0).min(u64::from(u32::MAX));
+    HilActuatorControlsFlags::from_bits_retain(us << MAX_AGE_SHIFT)
+}
+
+fn max_age_of(flags: HilActuatorControlsFlags) -> Option<u64> {
+    Some(flags.bits() >> MAX_AGE_SHIFT).filter(|&us| us > 0)
 }
 
 /// Encodes a state sample as ODOMETRY.
@@ -176,7 +195,7 @@ pub fn command_message(cmd: &WireCommand, model: &VehicleModel) -> MavMessage {
     };
     MavMessage::HIL_ACTUATOR_CONTROLS(HIL_ACTUATOR_CONTROLS_DATA {
         time_usec: cmd.origin.0,
-        flags: HilActuatorControlsFlags::empty(),
+        flags: max_age_flags(cmd.max_age_us),
         controls,
         mode,
     })
@@ -203,6 +222,7 @@ pub fn parse_command(m: &HIL_ACTUATOR_CONTROLS_DATA, model: &VehicleModel) -> Wi
         origin: Stamp(m.time_usec),
         thrusts,
         armed,
+        max_age_us: max_age_of(m.flags),
     }
 }
 
@@ -277,12 +297,18 @@ mod tests {
             origin: Stamp(42),
             thrusts: thrusts.clone(),
             armed: true,
+            max_age_us: Some(200_000),
         };
         let MavMessage::HIL_ACTUATOR_CONTROLS(h) = command_message(&cmd, &m) else {
             unreachable!()
         };
         let back = parse_command(&h, &m);
         assert_eq!(back.origin, Stamp(42));
+        assert_eq!(
+            back.max_age_us,
+            Some(200_000),
+            "the announced bound travels"
+        );
         assert!((back.thrusts - thrusts).norm() < 1e-4);
         let off = WireCommand {
             armed: false,
@@ -292,5 +318,14 @@ mod tests {
             unreachable!()
         };
         assert_eq!(parse_command(&h, &m).thrusts.norm(), 0.0);
+        let unbounded = WireCommand {
+            max_age_us: None,
+            ..off
+        };
+        let MavMessage::HIL_ACTUATOR_CONTROLS(h) = command_message(&unbounded, &m) else {
+            unreachable!()
+        };
+        assert_eq!(h.flags.bits(), 0, "no bound: MAVLink's flags untouched");
+        assert_eq!(parse_command(&h, &m).max_age_us, None);
     }
 }

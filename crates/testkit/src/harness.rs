@@ -73,6 +73,8 @@ impl TargetGate for NearGate {
 enum Cause<'a> {
     Gcs(&'a MavMessage),
     Plant,
+    /// A control step: the failsafes run first, like a tick's.
+    Step,
     Tick,
 }
 
@@ -201,6 +203,10 @@ impl Rig {
             self.handled += 1;
             self.check(&before, &Cause::Plant, false);
         }
+        // The control step after everything that arrived together, as the runner does.
+        let before = self.snapshot();
+        self.vehicle.step(self.now);
+        self.check(&before, &Cause::Step, false);
     }
 
     /// Advances the clock by `dt` and ticks the vehicle.
@@ -305,7 +311,7 @@ impl Rig {
         }
         if after.mode != before.mode {
             assert!(
-                matches!(cause, Cause::Tick)
+                matches!(cause, Cause::Tick | Cause::Step)
                     || matches!(
                         gcs,
                         Some(
@@ -319,10 +325,11 @@ impl Rig {
                 after.mode
             );
         }
-        if matches!(cause, Cause::Plant) {
-            assert_eq!(
-                after.armed, before.armed,
-                "arming changed by a plant message"
+        if matches!(cause, Cause::Plant | Cause::Step) {
+            // A restarted vehicle (or a failsafe) may disarm; nothing on the plant side arms.
+            assert!(
+                !after.armed || before.armed,
+                "armed by a plant message or a control step"
             );
         }
         if unauthenticated {

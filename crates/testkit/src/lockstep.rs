@@ -1,6 +1,7 @@
 //! In-process lockstep: the real `rov_sitl::sim::VehicleSim` and the real `Vehicle` endpoint,
 //! joined through real MAVLink frames (encode -> bytes -> decode) on a simulated clock. No
-//! sockets: the bridge's clock is the simulated one, so runs are exact and repeatable.
+//! sockets: the bridge's clock is the simulated one, so runs are exact and repeatable. What the
+//! vehicle delivers at one instant is handed over together and answered by one control step.
 
 use mavlink::dialects::common::MavMessage;
 use rov_sitl::sim::{LogEvent, VehicleSim};
@@ -64,8 +65,11 @@ impl Loop {
                         self.measured.push((stamp.0, delay * 1e3));
                     }
                 }
-                self.flush(now);
             }
+            // Everything delivered at this instant was queued together: one control step, from
+            // the newest sample, as the runner does.
+            self.bridge.step(now);
+            self.flush(now);
             self.bridge.tick(now);
             self.flush(now);
             self.log.extend(self.sim.drain_log());

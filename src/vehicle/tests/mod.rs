@@ -7,6 +7,7 @@ mod commands;
 mod ftp;
 mod mission;
 mod parameters;
+mod plant;
 mod status_text;
 mod streams;
 mod target;
@@ -86,6 +87,7 @@ impl Rig {
         };
         let m = contract::state_message(&s);
         self.v.handle_plant(self.now, &MavHeader::default(), &m);
+        self.v.step(self.now);
         self.out()
     }
 

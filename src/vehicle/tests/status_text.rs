@@ -17,9 +17,11 @@ fn a_flood_of_status_texts_all_reach_the_gcs_but_the_log_gets_a_bounded_share() 
     assert_eq!(sent, 100, "every text goes to the ground station");
     assert_eq!(r.v.text_log.logged, LOGGED_TEXTS_PER_SEC);
     assert_eq!(r.v.text_log.skipped, 100 - u64::from(LOGGED_TEXTS_PER_SEC));
-    // The next second starts a new share.
-    r.now += Duration::from_secs(1);
-    r.state([0.0, 0.0, 0.0]);
+    // The next second starts a new share (the bridge running through it: a 1 s gap would be
+    // a stall, with failsafe texts of its own).
+    for _ in 0..50 {
+        r.state([0.0, 0.0, 0.0]);
+    }
     r.v.say(MavSeverity::MAV_SEVERITY_INFO, "later");
     assert_eq!((r.v.text_log.logged, r.v.text_log.skipped), (1, 0));
 }

@@ -1,0 +1,118 @@
+//! A scheduler stall of the bridge, in real time over real UDP (issue 12): `rovbridge run` is
+//! stopped with SIGSTOP for 2 s in flight and continued. Counted at the vehicle, from rov-sitl's
+//! own log: no armed command older than the bound the bridge announces (d2) is applied, and the
+//! command in force is zeroed once its state is that old. The bridge says it stalled.
+
+use rovbridge_testkit as common;
+
+use common::*;
+use mavlink::dialects::common::*;
+use std::path::Path;
+use std::time::Duration;
+
+/// `rovbridge run` on `params`, towards `gcs`, with its plant link bound at `plant_port`.
+async fn start_bridge(params: &Path, gcs: &Gcs, plant_port: u16) -> Proc {
+    let args: Vec<String> = [
+        "run",
+        "--params",
+        &params.display().to_string(),
+        "--gcs",
+        &gcs.addr(),
+        "--plant",
+        &format!("udpin:127.0.0.1:{plant_port}"),
+    ]
+    .map(String::from)
+    .into();
+    spawn_ready(&rovbridge_bin(), &args).await
+}
+
+fn signal(pid: u32, sig: &str) {
+    let ok = std::process::Command::new("kill")
+        .args([sig, &pid.to_string()])
+        .status()
+        .expect("kill(1)")
+        .success();
+    assert!(ok, "kill {sig} {pid}");
+}
+
+#[tokio::test]
+async fn a_two_second_bridge_stall_flies_no_command_older_than_the_announced_bound() {
+    let params = scratch_params("stall");
+    let log = params.with_file_name("sitl-log.jsonl");
+    let plant_port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let mut gcs = Gcs::bind().await;
+    let bridge = start_bridge(&params, &gcs, plant_port).await;
+    let sitl_args: Vec<String> = [
+        "--params",
+        &params.display().to_string(),
+        "--link",
+        &format!("udpout:127.0.0.1:{plant_port}"),
+        "--log",
+        &log.display().to_string(),
+    ]
+    .map(String::from)
+    .into();
+    let vehicle = spawn_ready(&sitl_bin(), &sitl_args).await;
+    gcs.wait_heartbeat().await;
+    gcs.arm_guided().await;
+    gcs.target_until_accepted([6.0, 0.0, 0.5], 0.0).await;
+    gcs.wait_for(Duration::from_secs(30), "under way", |m| match m {
+        MavMessage::LOCAL_POSITION_NED(p) if p.x > 0.5 => Some(()),
+        _ => None,
+    })
+    .await;
+
+    let pid = bridge.child.id().expect("bridge pid");
+    signal(pid, "-STOP");
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    // What the bridge sent before it stopped is read and dropped: from here on, after the stall.
+    gcs.drain(Duration::from_millis(10)).await;
+    signal(pid, "-CONT");
+    let said = gcs
+        .wait_text("bridge stalled", Duration::from_secs(5))
+        .await;
+    gcs.wait_for(Duration::from_secs(5), "CRITICAL heartbeat", |m| match m {
+        MavMessage::HEARTBEAT(h) if h.system_status == MavState::MAV_STATE_CRITICAL => Some(()),
+        _ => None,
+    })
+    .await;
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    vehicle.stop().await;
+    drop(bridge);
+
+    let bound_us = 200_000u64; // d2 of params/bluerov2.toml, announced with every command
+    let text = std::fs::read_to_string(&log).unwrap();
+    let events: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let field = |e: &serde_json::Value, k: &str| e[k].as_u64().unwrap();
+    let old: Vec<u64> = events
+        .iter()
+        .filter(|e| e["event"] == "apply" && e["armed"] == true)
+        .map(|e| field(e, "applied_us") - field(e, "origin_us"))
+        .filter(|&age| age > bound_us)
+        .collect();
+    let count = |kind: &str| events.iter().filter(|e| e["event"] == kind).count();
+    println!(
+        "after a 2 s stall: {} applied, {} too old, {} expired, {} timeouts; {said}",
+        count("apply"),
+        count("too_old"),
+        count("expired"),
+        count("timeout")
+    );
+    assert!(
+        old.is_empty(),
+        "{} armed commands older than {bound_us} µs applied after the stall ({said}): {old:?}",
+        old.len()
+    );
+    assert!(
+        events.iter().any(|e| e["event"] == "expired"),
+        "the vehicle never zeroed the command in force for its age during the stall"
+    );
+    let _ = std::fs::remove_dir_all(params.parent().unwrap());
+}
