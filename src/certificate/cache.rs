@@ -2,8 +2,10 @@
 //! on (the per-axis plant bounds and gains, the delay bounds, the formulation and its settings).
 //!
 //! The key is FNV-1a (128 bit) over the canonical serde JSON of those inputs, so it is the same
-//! on every machine and every run. A cached certificate is re-verified (its LMIs re-assembled
-//! and eigenvalue-checked at the stored decision variables) before it is used.
+//! on every machine and every run. The key only finds the file: a cached certificate is used
+//! only if the certificate rebuilt from the params with the file's decision variables
+//! (re-checked on the LMIs the params derive, `replay`) equals the file exactly; anything else
+//! is a miss and a fresh solve. What is returned is the rebuilt certificate.
 
 use super::coupled::CoupledPlant;
 use super::{
@@ -80,12 +82,8 @@ pub fn load_or_solve(
 ) -> Result<(Certificate, CacheOutcome), CertificateError> {
     let key = cache_key(params, formulation)?;
     let path = cache_path(cache_dir, formulation, &key);
-    if let Ok(text) = std::fs::read_to_string(&path) {
-        if let Ok(cert) = serde_json::from_str::<Certificate>(&text) {
-            if cert.key == key && cert.version == CERTIFICATE_VERSION && cert.verify().is_ok() {
-                return Ok((cert, CacheOutcome::Hit(path)));
-            }
-        }
+    if let Some(cert) = cached(params, formulation, &path, &key)? {
+        return Ok((cert, CacheOutcome::Hit(path)));
     }
     let cert = certify(params, formulation)?;
     let io = |source| CertificateError::CacheIo {
@@ -100,6 +98,26 @@ pub fn load_or_solve(
     std::fs::write(&tmp, serde_json::to_string_pretty(&cert)?).map_err(io)?;
     std::fs::rename(&tmp, &path).map_err(io)?;
     Ok((cert, CacheOutcome::Solved(path)))
+}
+
+/// The certificate in `path`, rebuilt from `params` and proved equal to the file, if it is.
+fn cached(
+    params: &Params,
+    formulation: Formulation,
+    path: &Path,
+    key: &str,
+) -> Result<Option<Certificate>, CertificateError> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Ok(None);
+    };
+    let Ok(file) = serde_json::from_str::<Certificate>(&text) else {
+        return Ok(None);
+    };
+    if file.key != key || file.version != CERTIFICATE_VERSION {
+        return Ok(None);
+    }
+    let rebuilt = super::replay::certificate(params, formulation, &file)?;
+    Ok(rebuilt.filter(|c| *c == file))
 }
 
 #[cfg(test)]

@@ -20,6 +20,7 @@ pub mod global;
 pub mod margins;
 pub mod monitor;
 pub mod paper;
+mod replay;
 pub mod sdp;
 pub mod theorem1;
 
@@ -331,6 +332,26 @@ pub fn certify_axis(
     cp: &CertificateParams,
     formulation: Formulation,
 ) -> AxisCertificate {
+    certify_axis_with(plant, delay, cp, formulation, Variables::Solve)
+}
+
+/// Where an axis's decision variables come from.
+#[derive(Debug, Clone, Copy)]
+enum Variables<'a> {
+    /// A fresh solve.
+    Solve,
+    /// The variables of a cached axis certificate, re-checked on the problem the params derive
+    /// (`replay`).
+    Cached(&'a AxisCertificate),
+}
+
+fn certify_axis_with(
+    plant: &AxisPlant,
+    delay: &DelayBounds,
+    cp: &CertificateParams,
+    formulation: Formulation,
+    variables: Variables<'_>,
+) -> AxisCertificate {
     let mut out = AxisCertificate {
         axis: plant.axis.clone(),
         formulation,
@@ -352,9 +373,15 @@ pub fn certify_axis(
     match formulation {
         Formulation::Global => {
             let data = GlobalData::new(plant, delay, &cp.virtual_slopes, cp.dissipation);
-            let (status, sol, ms) = solve_global(&data);
+            let (status, sol, ms, n) = match variables {
+                Variables::Solve => {
+                    let (status, sol, ms) = solve_global(&data);
+                    (status, sol, ms, 1)
+                }
+                Variables::Cached(c) => replay::global(&data, c),
+            };
             out.solve_ms = ms;
-            out.solves = 1;
+            out.solves = n;
             out.status = status;
             if let Some(sol) = sol {
                 out.certified = true;
@@ -369,7 +396,10 @@ pub fn certify_axis(
         }
         Formulation::Theorem1 => {
             let data = Theorem1Data::new(plant, delay, cp.dissipation);
-            let (status, sol, ms, n) = solve_theorem1(&data);
+            let (status, sol, ms, n) = match variables {
+                Variables::Solve => solve_theorem1(&data),
+                Variables::Cached(c) => replay::theorem1(&data, c),
+            };
             out.solve_ms = ms;
             out.solves = n;
             out.status = status;
