@@ -39,6 +39,14 @@ pub enum Refusal {
     },
     /// An input is NaN or infinite.
     NonFinite,
+    /// The certified delay-rate range admits no delay for ever (mu1 > 0 or mu2 < 0): the
+    /// certificate is vacuous and no basis for a target.
+    VacuousDelayRate {
+        /// Lower bound certified.
+        mu1: f64,
+        /// Upper bound certified.
+        mu2: f64,
+    },
     /// d(t) outside the certified [d1, d2] (d1 = 0 for `global`).
     Delay {
         /// Measured.
@@ -96,6 +104,10 @@ impl std::fmt::Display for Refusal {
         match *self {
             Self::NotCertified { axis } => write!(f, "no certificate for {axis}"),
             Self::NonFinite => write!(f, "state or delay not finite"),
+            Self::VacuousDelayRate { mu1, mu2 } => write!(
+                f,
+                "delay-rate range [{mu1}, {mu2}] vacuous (no delay keeps it for ever)"
+            ),
             Self::Delay { delay, d1, d2 } => {
                 write!(f, "delay {delay:.4} s outside [{d1}, {d2}] s")
             }
@@ -171,6 +183,15 @@ impl Certificate {
             };
         }
         let d = &self.delay;
+        if d.is_vacuous() {
+            return Decision::Refuse {
+                reason: Refusal::VacuousDelayRate {
+                    mu1: d.mu1,
+                    mu2: d.mu2,
+                },
+                figure: f64::NAN,
+            };
+        }
         let d1 = match self.formulation {
             Formulation::Global => 0.0,
             Formulation::Theorem1 => d.d1,

@@ -85,6 +85,10 @@ pub fn run(args: CertifyArgs) -> anyhow::Result<()> {
             v["margins"] = serde_json::to_value(m)?;
         }
         v["params"] = serde_json::Value::String(path.display().to_string());
+        v["vacuous"] = cert
+            .delay
+            .vacuous()
+            .map_or(serde_json::Value::Null, Into::into);
         v["cache"] = match &cache {
             Some(CacheOutcome::Hit(p)) => serde_json::json!({"hit": true, "path": p}),
             Some(CacheOutcome::Solved(p)) => serde_json::json!({"hit": false, "path": p}),
@@ -136,6 +140,9 @@ fn print_text(
             "NOT CERTIFIED"
         }
     );
+    if let Some(why) = cert.delay.vacuous() {
+        println!("  VACUOUS: {why}; no target is accepted on it");
+    }
     match cache {
         Some(CacheOutcome::Hit(p)) => println!("  read from cache {}", p.display()),
         Some(CacheOutcome::Solved(p)) => println!("  solved, cached in {}", p.display()),

@@ -174,4 +174,25 @@ impl CertificateParams {
         }
         Ok(())
     }
+
+    /// An explicit certificate saturation must be the controller's: a certificate of one
+    /// saturation says nothing about a controller that saturates at another.
+    pub(crate) fn check_saturation(&self, control: &[f64; 4]) -> Result<(), ParamsError> {
+        let Some(cert) = self.plant.saturation else {
+            return Ok(());
+        };
+        for (i, (c, k)) in cert.iter().zip(control).enumerate() {
+            if c != k {
+                return Err(ParamsError::invalid(
+                    format!("certificate.plant.saturation[{i}]"),
+                    format!(
+                        "{} saturation {c} differs from control.saturation[{i}] = {k}: the \
+                         certificate must assume the saturation the controller applies",
+                        AXIS_NAMES[i]
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
 }

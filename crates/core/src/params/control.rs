@@ -94,4 +94,31 @@ impl DelayBounds {
         }
         Ok(())
     }
+
+    /// Whether no delay can keep these bounds for ever (mu1 > 0 or mu2 < 0); see
+    /// [`DelayBounds::vacuous`].
+    pub fn is_vacuous(&self) -> bool {
+        self.mu1 > 0.0 || self.mu2 < 0.0
+    }
+
+    /// Why no delay can keep these bounds for ever, if none can: a rate bounded away from zero
+    /// (mu1 > 0 or mu2 < 0) takes d out of [d1, d2] within (d2 - d1) / |rate|, so a certificate
+    /// on an unbounded horizon under these bounds assumes something no link does (vacuous).
+    pub fn vacuous(&self) -> Option<String> {
+        if !self.is_vacuous() {
+            return None;
+        }
+        let (name, rate) = if self.mu1 > 0.0 {
+            ("mu1", self.mu1)
+        } else {
+            ("mu2", self.mu2)
+        };
+        Some(format!(
+            "{name} = {rate}: no delay keeps d_dot that far from 0 for ever (d leaves [{}, {}] s \
+             within {:.0} s)",
+            self.d1,
+            self.d2,
+            (self.d2 - self.d1) / rate.abs()
+        ))
+    }
 }

@@ -112,7 +112,9 @@ impl Params {
         self.failsafe.validate()?;
         self.streams.validate()?;
         self.security.validate()?;
-        self.model().map(|_| ())
+        let model = self.model()?;
+        self.certificate
+            .check_saturation(&self.control.saturation_box(&model))
     }
 
     /// The vehicle model of these parameters, with the saturation box checked against it (the
