@@ -89,15 +89,6 @@ fn delay_spikes_never_fly_a_force_older_than_the_announced_bound() {
         .filter(|e| matches!(e, LogEvent::Apply { armed: true, .. }))
         .count();
     assert!(armed_applied > 100, "only {armed_applied} commands applied");
-    let too_old = l
-        .log
-        .iter()
-        .filter(|e| matches!(e, LogEvent::TooOld { .. }))
-        .count();
-    assert!(
-        too_old > 0,
-        "no spike reached the vehicle late: nothing tested"
-    );
     for age in force_ages(&l.log) {
         assert!(
             age <= bound,
@@ -119,6 +110,15 @@ fn delay_spikes_never_fly_a_force_older_than_the_announced_bound() {
             );
         }
     }
+    let too_old = l
+        .log
+        .iter()
+        .filter(|e| matches!(e, LogEvent::TooOld { .. }))
+        .count();
+    assert!(
+        too_old > 0,
+        "no spike reached the vehicle late: nothing tested"
+    );
     assert!(
         l.texts.iter().any(|t| t.starts_with("Failsafe: ")),
         "the spikes raised no failsafe: {:?}",
@@ -332,4 +332,19 @@ fn a_fast_sine_delay_is_caught_within_one_second() {
     // The same rate well below d2 (round trip <= 148 ms): caught by the rate itself.
     let texts = caught_within_one_second("sine:50:24:0.5");
     assert!(texts.iter().any(|t| t.contains("mu2")), "{texts:?}");
+}
+
+#[test]
+fn the_measured_rate_follows_a_fast_oscillation_in_steady_state() {
+    // A 1 s least-squares slope reads about +-0.03 here; the round trip's rate peaks near 0.6.
+    let mut l = Loop::new(&params_with("sine:50:24:0.5"));
+    let mut largest: f64 = 0.0;
+    l.run_until(6.0, |l| {
+        if l.now() > 2.0 {
+            largest = largest.max(l.bridge.delay_rate().unwrap_or(0.0).abs());
+        }
+        false
+    });
+    println!("largest |d_dot| measured after 2 s: {largest:.3} s/s");
+    assert!(largest > 0.3, "the rate reads at most {largest:.3} s/s");
 }

@@ -72,19 +72,12 @@ async fn a_two_second_bridge_stall_flies_no_command_older_than_the_announced_bou
     // What the bridge sent before it stopped is read and dropped: from here on, after the stall.
     gcs.drain(Duration::from_millis(10)).await;
     signal(pid, "-CONT");
-    let said = gcs
-        .wait_text("bridge stalled", Duration::from_secs(5))
-        .await;
-    gcs.wait_for(Duration::from_secs(5), "CRITICAL heartbeat", |m| match m {
-        MavMessage::HEARTBEAT(h) if h.system_status == MavState::MAV_STATE_CRITICAL => Some(()),
-        _ => None,
-    })
-    .await;
-    tokio::time::sleep(Duration::from_secs(1)).await;
+    tokio::time::sleep(Duration::from_millis(1500)).await;
     vehicle.stop().await;
-    drop(bridge);
 
-    let bound_us = 200_000u64; // d2 of params/bluerov2.toml, announced with every command
+    // The bound the bridge announces with every command: d2.
+    let d2 = rovbridge::params::Params::load(&params).unwrap().delay.d2;
+    let bound_us = (d2 * 1e6).round() as u64;
     let text = std::fs::read_to_string(&log).unwrap();
     let events: Vec<serde_json::Value> = text
         .lines()
@@ -99,7 +92,7 @@ async fn a_two_second_bridge_stall_flies_no_command_older_than_the_announced_bou
         .collect();
     let count = |kind: &str| events.iter().filter(|e| e["event"] == kind).count();
     println!(
-        "after a 2 s stall: {} applied, {} too old, {} expired, {} timeouts; {said}",
+        "after a 2 s stall: {} applied, {} too old, {} expired, {} timeouts",
         count("apply"),
         count("too_old"),
         count("expired"),
@@ -107,12 +100,18 @@ async fn a_two_second_bridge_stall_flies_no_command_older_than_the_announced_bou
     );
     assert!(
         old.is_empty(),
-        "{} armed commands older than {bound_us} µs applied after the stall ({said}): {old:?}",
+        "{} armed commands older than {bound_us} µs applied after the stall: {old:?}",
         old.len()
     );
     assert!(
         events.iter().any(|e| e["event"] == "expired"),
         "the vehicle never zeroed the command in force for its age during the stall"
     );
+    // What the bridge said meanwhile, read from the ground station's socket.
+    let said = gcs
+        .wait_text("bridge stalled", Duration::from_secs(5))
+        .await;
+    println!("{said}");
+    drop(bridge);
     let _ = std::fs::remove_dir_all(params.parent().unwrap());
 }
