@@ -298,23 +298,40 @@ pub fn save(path: &Path, params: &Params) -> Result<Vec<String>, String> {
     Ok(changed.into_iter().map(String::from).collect())
 }
 
+/// Most plant messages handed over before one control step (a flooding vehicle must not hold
+/// up the ground-station link for ever).
+const MAX_QUEUED: usize = 1024;
+
 /// Hands `vehicle` every plant message already received, without waiting for more, so that
-/// its next control step answers only the newest sample.
+/// its next control step answers only the newest sample. A receive that is not ready may only
+/// mean that the link's or tokio's fairness budget is spent: after one yield to the runtime
+/// (which renews both) a second one that is not ready means the queue is empty.
 async fn hand_over_queued(
     vehicle: &mut Vehicle,
     rx: &mut crate::link::LinkRx,
     start: Instant,
 ) -> Result<(), LinkError> {
-    loop {
+    let mut yielded = false;
+    for _ in 0..MAX_QUEUED {
         tokio::select! {
             biased;
-            m = rx.recv() => match m {
-                Ok(m) => vehicle.handle_plant(start.elapsed(), &m.header, &m.message),
-                Err(e) => stop_if_fatal(e)?,
-            },
-            () = std::future::ready(()) => return Ok(()),
+            m = rx.recv() => {
+                yielded = false;
+                match m {
+                    Ok(m) => vehicle.handle_plant(start.elapsed(), &m.header, &m.message),
+                    Err(e) => stop_if_fatal(e)?,
+                }
+            }
+            () = std::future::ready(()) => {
+                if yielded {
+                    return Ok(());
+                }
+                yielded = true;
+                tokio::task::yield_now().await;
+            }
         }
     }
+    Ok(())
 }
 
 /// A fatal link error ends the run ([`LinkError::is_fatal`]); a transient one is logged.
