@@ -326,8 +326,17 @@ fn paper_cases_side_by_side_with_the_sitl() {
                 worst
             );
             // What the vehicle-bound certificate accepts, the SITL must bring home (on the axes
-            // the per-axis proof covers; the coupled flight is the judge, see docs).
-            if dv.accepted() {
+            // the per-axis proof covers; the coupled flight is the judge, see docs). The paper's
+            // vacuous delay-rate range is refused last: such a refusal passed every other check.
+            let lmis_accept = dv.accepted()
+                || matches!(
+                    dv,
+                    Decision::Refuse {
+                        reason: Refusal::VacuousDelayRate { .. },
+                        ..
+                    }
+                );
+            if lmis_accept {
                 assert!(
                     converged,
                     "{}: certified but the SITL did not converge: {err:?}",

@@ -183,15 +183,6 @@ impl Certificate {
             };
         }
         let d = &self.delay;
-        if d.is_vacuous() {
-            return Decision::Refuse {
-                reason: Refusal::VacuousDelayRate {
-                    mu1: d.mu1,
-                    mu2: d.mu2,
-                },
-                figure: f64::NAN,
-            };
-        }
         let d1 = match self.formulation {
             Formulation::Global => 0.0,
             Formulation::Theorem1 => d.d1,
@@ -289,6 +280,17 @@ impl Certificate {
                 };
             }
             figure = figure.max(energy / pl.energy_bound);
+        }
+        // Last, so that a refusal names the first assumption the state itself breaks: a state
+        // the LMIs would accept is still refused on a range no delay keeps for ever.
+        if d.is_vacuous() {
+            return Decision::Refuse {
+                reason: Refusal::VacuousDelayRate {
+                    mu1: d.mu1,
+                    mu2: d.mu2,
+                },
+                figure,
+            };
         }
         Decision::Accept { figure }
     }
