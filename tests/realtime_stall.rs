@@ -7,24 +7,7 @@ use rovbridge_testkit as common;
 
 use common::*;
 use mavlink::dialects::common::*;
-use std::path::Path;
 use std::time::Duration;
-
-/// `rovbridge run` on `params`, towards `gcs`, with its plant link bound at `plant_port`.
-async fn start_bridge(params: &Path, gcs: &Gcs, plant_port: u16) -> Proc {
-    let args: Vec<String> = [
-        "run",
-        "--params",
-        &params.display().to_string(),
-        "--gcs",
-        &gcs.addr(),
-        "--plant",
-        &format!("udpin:127.0.0.1:{plant_port}"),
-    ]
-    .map(String::from)
-    .into();
-    spawn_ready(&rovbridge_bin(), &args).await
-}
 
 fn signal(pid: u32, sig: &str) {
     let ok = std::process::Command::new("kill")
@@ -39,24 +22,12 @@ fn signal(pid: u32, sig: &str) {
 async fn a_two_second_bridge_stall_flies_no_command_older_than_the_announced_bound() {
     let params = scratch_params("stall");
     let log = params.with_file_name("sitl-log.jsonl");
-    let plant_port = std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let plant_port = released_port();
     let mut gcs = Gcs::bind().await;
     let bridge = start_bridge(&params, &gcs, plant_port).await;
-    let sitl_args: Vec<String> = [
-        "--params",
-        &params.display().to_string(),
-        "--link",
-        &format!("udpout:127.0.0.1:{plant_port}"),
-        "--log",
-        &log.display().to_string(),
-    ]
-    .map(String::from)
-    .into();
-    let vehicle = spawn_ready(&sitl_bin(), &sitl_args).await;
+    let log_arg = log.display().to_string();
+    let sitl = sitl_args(&params, plant_port, &["--log", &log_arg]);
+    let vehicle = spawn_ready(&sitl_bin(), &sitl).await;
     gcs.wait_heartbeat().await;
     gcs.arm_guided().await;
     gcs.target_until_accepted([6.0, 0.0, 0.5], 0.0).await;

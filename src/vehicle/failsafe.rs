@@ -181,7 +181,7 @@ impl Failsafes {
                 events.push(FailsafeEvent::Act {
                     action: fs.delay_action,
                     what: "delay",
-                    only_if_armed: false,
+                    only_if_armed: true,
                 });
             }
         } else if self.delay.active {
@@ -336,7 +336,7 @@ mod tests {
         let act = FailsafeEvent::Act {
             action: FailsafeAction::Surface,
             what: "delay",
-            only_if_armed: false,
+            only_if_armed: true,
         };
         assert_eq!(f.check(at(11.0), Some(at(11.0)), Some(v), &p), [act]);
         assert!(

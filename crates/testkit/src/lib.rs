@@ -494,6 +494,46 @@ pub fn sim_args(params: &Path, gcs: &str, extra: &[&str]) -> Vec<String> {
     args
 }
 
+/// A UDP port on 127.0.0.1 for a process to bind: picked here and released (the kernel does
+/// not hand a just-released ephemeral port out again at once).
+pub fn released_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// The arguments of `rov-sitl` on `params`, sending to a bridge's plant link at `plant_port`,
+/// then `extra`.
+pub fn sitl_args(params: &Path, plant_port: u16, extra: &[&str]) -> Vec<String> {
+    let mut args = vec![
+        "--params".to_string(),
+        params.display().to_string(),
+        "--link".into(),
+        format!("udpout:127.0.0.1:{plant_port}"),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    args
+}
+
+/// `rovbridge run` on `params`, towards `gcs`, with its plant link bound at `plant_port` (the
+/// vehicle, a process of its own, is pointed at it).
+pub async fn start_bridge(params: &Path, gcs: &Gcs, plant_port: u16) -> Proc {
+    let args: Vec<String> = [
+        "run",
+        "--params",
+        &params.display().to_string(),
+        "--gcs",
+        &gcs.addr(),
+        "--plant",
+        &format!("udpin:127.0.0.1:{plant_port}"),
+    ]
+    .map(String::from)
+    .into();
+    spawn_ready(&rovbridge_bin(), &args).await
+}
+
 /// Starts `rovbridge sim` on the default parameters (in real time unless `extra` says
 /// `--lockstep`) towards `gcs`.
 pub async fn start_sim(gcs: &Gcs, extra: &[&str]) -> Proc {
@@ -510,13 +550,8 @@ pub async fn run_script_against_sim(
     sim_extra: &[&str],
     within: Duration,
 ) -> std::process::Output {
-    // pymavlink binds the port itself, so it is picked here and released: the kernel does not
-    // hand a just-released ephemeral port out again at once.
-    let port = std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    // pymavlink binds the port itself.
+    let port = released_port();
     let script = tokio::spawn(
         Command::new(python())
             .args(script_args)
