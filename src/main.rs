@@ -132,10 +132,11 @@ async fn run(a: RunArgs) -> anyhow::Result<()> {
 async fn sim(a: SimArgs) -> anyhow::Result<()> {
     let shutdown = rovbridge::process::shutdown_signal();
     let params = load(&a.common.params)?;
-    let vehicle = make_vehicle(params, &a.common)?;
+    let mut vehicle = make_vehicle(params, &a.common)?;
     let mut extra = vec!["--speedup".to_string(), a.speedup.to_string()];
     if a.lockstep {
         extra.push("--lockstep".into());
+        vehicle.set_lockstep(true);
     }
     for d in &a.link_delay {
         extra.extend(["--link-delay".into(), d.clone()]);

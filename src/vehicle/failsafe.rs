@@ -224,10 +224,12 @@ impl Vehicle {
     pub(super) fn check_failsafes(&mut self) {
         let last_sample_at = self.latest.map(|l| l.at);
         // The bounds, or a gap between samples so long that the force in force is older than d2.
-        let gap = last_sample_at.map(|at| self.now.saturating_sub(at).as_secs_f64());
-        let violation = self
-            .watch
-            .take()
+        // Both measure on the bridge's clock: meaningless when the vehicle's clock stands still.
+        let gap = last_sample_at
+            .filter(|_| !self.lockstep)
+            .map(|at| self.now.saturating_sub(at).as_secs_f64());
+        let stall = self.watch.take().filter(|_| !self.lockstep);
+        let violation = stall
             .or_else(|| self.delay.violation())
             .or_else(|| gap.and_then(|g| self.delay.gap_violation(g)));
         let events =

@@ -169,6 +169,8 @@ pub struct Vehicle {
     refusing_jump: bool,
     /// The bridge's own period: when it last ran, and the stall it saw.
     watch: failsafe::LoopWatch,
+    /// The vehicle's clock stands still while it waits for the bridge ([`Vehicle::set_lockstep`]).
+    lockstep: bool,
     pending_echo: Option<Echo>,
     delay: DelayMonitor,
     failsafes: Failsafes,
@@ -215,6 +217,7 @@ impl Vehicle {
             step_due: false,
             refusing_jump: false,
             watch: failsafe::LoopWatch::default(),
+            lockstep: false,
             pending_echo: None,
             delay,
             failsafes: Failsafes::default(),
@@ -246,6 +249,16 @@ impl Vehicle {
         }
         v.apply_stream_rates();
         Ok(v)
+    }
+
+    /// The vehicle runs in lockstep with the bridge over a real link (`rov-sitl --lockstep`): its
+    /// clock stands still while it waits for a command, so gaps on the bridge's clock say nothing
+    /// about the age of the force in force. The checks that measure on the bridge's clock (no
+    /// sample for d2 + margin, a stall of the bridge) are then off; those on the vehicle's clock
+    /// (d, the age the held force reached, the rate) stay, and the vehicle enforces the maximum
+    /// command age itself.
+    pub fn set_lockstep(&mut self, on: bool) {
+        self.lockstep = on;
     }
 
     /// Tells the vehicle the Unix time at its clock's zero (for SYSTEM_TIME).
