@@ -159,7 +159,12 @@ async fn every_sample_answered(plant: &mut Link, enc: &mut Encoder, stamp: &mut 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn every_sample_is_answered_and_garbage_counted_under_flood() {
     let _turn = TURNS.lock().await;
-    let params = rovbridge::params::Params::load(default_params()).unwrap();
+    let mut params = rovbridge::params::Params::load(default_params()).unwrap();
+    // The scripted plant's samples wait for their commands on a machine the flood loads: a gap
+    // of d2 + 0.1 s between two of them raises the delay failsafe at once, and a hold action
+    // would hold where the scripted vehicle sits. What is tested here is the flood, so the
+    // failsafe warns only.
+    params.failsafe.delay_action = rovbridge::params::FailsafeAction::Warn;
     let vehicle = Vehicle::new(params, Box::new(AcceptGate)).unwrap();
 
     let mut gcs = Gcs::bind().await;
