@@ -4,6 +4,7 @@
 //! - [`params`]: the typed parameter file and its validation;
 //! - [`model`]: the Fossen 6-DOF vehicle model built from the vehicle and thruster parameters;
 //! - [`axis`]: the four controlled axes (x, y, z, yaw) and their names;
+//! - [`level`]: the level-flight envelope (critical Munk speed against the saturation box);
 //! - [`control`]: the delayed saturated PD law, the delay monitor and the typed time stamps;
 //! - [`contract`]: the plant-link contract (which MAVLink messages carry state and commands);
 //! - [`link`]: MAVLink links (address grammar, UDP, serial, signing, tlog);
@@ -15,6 +16,7 @@
 pub mod axis;
 pub mod contract;
 pub mod control;
+pub mod level;
 pub mod link;
 pub mod model;
 pub mod params;

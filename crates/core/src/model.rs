@@ -49,6 +49,17 @@ pub fn kinematics(eta: &Vector6<f64>) -> Matrix6<f64> {
     j
 }
 
+/// The velocity in the world frame, `[R v; R omega]` with R the rotation body -> NED: linear
+/// (m/s) and angular (rad/s) velocity in NED. No Euler-rate transform, so no singularity at
+/// 90 degrees of pitch; the last entry is the rate of turn about the vertical, the yaw rate at
+/// level attitude.
+pub fn world_velocity(eta: &Vector6<f64>, nu: &Vector6<f64>) -> Vector6<f64> {
+    let r = rotation(eta[3], eta[4], eta[5]);
+    let v = r * nu.fixed_rows::<3>(0);
+    let w = r * nu.fixed_rows::<3>(3);
+    Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z)
+}
+
 /// Wraps an angle to (-pi, pi].
 pub fn wrap_angle(a: f64) -> f64 {
     let two_pi = std::f64::consts::TAU;
@@ -90,6 +101,8 @@ pub struct VehicleModel {
     pub max_forward: DVector<f64>,
     /// Largest reverse thrust per thruster, positive (N).
     pub max_reverse: DVector<f64>,
+    /// Height of the hull box centred on the centre of buoyancy (m); `None`: no free surface.
+    pub hull_height: Option<f64>,
 }
 
 /// Headings checked when testing a world-frame box against the thrusters (every 0.25 degree).
@@ -151,6 +164,7 @@ impl VehicleModel {
             allocation_pinv,
             max_forward,
             max_reverse,
+            hull_height: v.hull_height,
         };
         // Every controlled body axis (X, Y, Z, N) must be reachable by the thrusters.
         for axis in Axis::ALL {
@@ -198,21 +212,78 @@ impl VehicleModel {
         Vector6::from_fn(|i, _| (self.d_lin[i] + self.d_quad[i] * nu[i].abs()) * nu[i])
     }
 
-    /// Restoring forces g(eta) in the body frame (Fossen eq. 4.6; W, B from the file).
+    /// Restoring forces g(eta) in the body frame, fully submerged (Fossen eq. 4.6).
     pub fn restoring(&self, eta: &Vector6<f64>) -> Vector6<f64> {
-        let (phi, theta) = (eta[3], eta[4]);
-        let (w, b) = (self.weight, self.buoyancy);
-        let (rg, rb) = (&self.r_g, &self.r_b);
-        let (sf, cf) = phi.sin_cos();
-        let (st, ct) = theta.sin_cos();
-        Vector6::new(
-            (w - b) * st,
-            -(w - b) * ct * sf,
-            -(w - b) * ct * cf,
-            -(rg.y * w - rb.y * b) * ct * cf + (rg.z * w - rb.z * b) * ct * sf,
-            (rg.z * w - rb.z * b) * st + (rg.x * w - rb.x * b) * ct * cf,
-            -(rg.x * w - rb.x * b) * ct * sf - (rg.y * w - rb.y * b) * st,
-        )
+        self.restoring_at(&rotation(eta[3], eta[4], eta[5]), self.buoyancy)
+    }
+
+    /// Restoring forces in the body frame at attitude `r` (body -> NED) with buoyancy `b` (N):
+    /// `g = -[f_g + f_b; r_g x f_g + r_b x f_b]`, `f_g = R^T [0, 0, W]`, `f_b = -R^T [0, 0, b]`
+    /// (Fossen 2011, eq. 4.5; from the rotation, so valid at any attitude).
+    pub fn restoring_at(&self, r: &Matrix3<f64>, b: f64) -> Vector6<f64> {
+        let down = r.transpose() * Vector3::z();
+        let f_g = down * self.weight;
+        let f_b = -down * b;
+        let f = f_g + f_b;
+        let m = self.r_g.cross(&f_g) + self.r_b.cross(&f_b);
+        -Vector6::new(f.x, f.y, f.z, m.x, m.y, m.z)
+    }
+
+    /// The buoyancy (N) with the centre of buoyancy `depth` metres below the free surface: the
+    /// submerged fraction of the hull box (height h, centred on r_b) times B, i.e.
+    /// `B clamp(depth / h + 1/2, 0, 1)`; B at any depth without a hull. The box's vertical
+    /// extent is taken as h at every attitude (a tilted box pierces the surface over a longer
+    /// span; the vehicle flies level).
+    pub fn buoyancy_at(&self, depth: f64) -> f64 {
+        match self.hull_height {
+            Some(h) => self.buoyancy * (depth / h + 0.5).clamp(0.0, 1.0),
+            None => self.buoyancy,
+        }
+    }
+
+    /// Depth of the body origin (m) of the vehicle floating level at rest: where the submerged
+    /// part of the hull carries the weight, `h (W / B - 1/2) - z_b`. `None` without a hull or
+    /// for a vehicle that is not positively buoyant (it sinks).
+    pub fn floating_depth(&self) -> Option<f64> {
+        let h = self.hull_height?;
+        (self.buoyancy > self.weight).then(|| h * (self.weight / self.buoyancy - 0.5) - self.r_b.z)
+    }
+
+    /// Whether the thrusters can produce a wrench on 6-DOF row `dof` alone (X, Y, Z, K, M, N).
+    pub fn can_produce(&self, dof: usize) -> bool {
+        let mut w = DVector::zeros(6);
+        w[dof] = 1.0;
+        let got = &self.allocation * (&self.allocation_pinv * w);
+        (got[dof] - 1.0).abs() <= 1e-6
+    }
+
+    /// Which of roll and pitch the thrusters can turn (where the attitude stabiliser acts).
+    pub fn stabilised(&self) -> [bool; 2] {
+        [self.can_produce(3), self.can_produce(4)]
+    }
+
+    /// The critical Munk speed (m/s): moving forward, the added-mass pitch moment
+    /// `(Z_wdot - X_udot) u w` against the righting moment `(z_g W - z_b B) sin(theta)` makes
+    /// passive level flight unstable above `u_c = sqrt((z_g W - z_b B) / (|Z_wdot| - |X_udot|))`
+    /// (Fossen 2011, sec. 6.4 on the Munk moment). `None` if the Munk moment does not destabilise
+    /// (heave added mass not above surge) or nothing rights the vehicle.
+    pub fn munk_critical_speed(&self) -> Option<f64> {
+        let gap = self.m_a[(2, 2)] - self.m_a[(0, 0)];
+        let righting = self.r_g.z * self.weight - self.r_b.z * self.buoyancy;
+        (gap > 0.0 && righting > 0.0).then(|| (righting / gap).sqrt())
+    }
+
+    /// Terminal speed (m/s) of 6-DOF row `dof` under a constant force `f` (N):
+    /// `lambda v + c v^2 = f`.
+    pub fn terminal_speed(&self, dof: usize, f: f64) -> f64 {
+        let (l, c) = (self.d_lin[dof], self.d_quad[dof]);
+        if c > 0.0 {
+            (-l + (l * l + 4.0 * c * f.abs()).sqrt()) / (2.0 * c)
+        } else if l > 0.0 {
+            f.abs() / l
+        } else {
+            f64::INFINITY
+        }
     }
 
     /// Thrust per thruster for a body wrench, least squares, clamped to each thruster's limits.
@@ -241,7 +312,9 @@ impl VehicleModel {
 
     /// For each thruster, the thrust needed at worst over a world-frame box `t` (x, y, z, yaw)
     /// at every heading, on top of the level compensation: `(largest forward, largest reverse)`.
-    fn worst_thrusts(&self, t: &[f64; 4]) -> Vec<(f64, f64)> {
+    fn worst_thrusts(&self, t: &[f64; 4], reserve: &[f64; 2]) -> Vec<(f64, f64)> {
+        let stabilised = self.stabilised();
+        let reserve = [0, 1].map(|k| if stabilised[k] { reserve[k] } else { 0.0 });
         let comp = &self.allocation_pinv
             * DVector::from_column_slice(self.level_compensation().as_slice());
         let a = &self.allocation_pinv;
@@ -262,7 +335,8 @@ impl VehicleModel {
                 }
                 // 0.25 degree steps: inflate by 1/cos(step/2) to cover the headings in between.
                 let inflate = 1.0 / (std::f64::consts::TAU / HEADING_STEPS as f64 / 2.0).cos();
-                let worst = worst * inflate;
+                let worst =
+                    worst * inflate + a[(i, 3)].abs() * reserve[0] + a[(i, 4)].abs() * reserve[1];
                 (comp[i] + worst, -comp[i] + worst)
             })
             .collect()
@@ -271,13 +345,24 @@ impl VehicleModel {
     /// Checks that the world-frame saturation box `t` (x, y, z in N, yaw in N m) plus the
     /// gravity compensation is within every thruster's limits at every heading.
     pub fn check_saturation_box(&self, t: &[f64; 4]) -> Result<(), ParamsError> {
-        for (i, (fwd, rev)) in self.worst_thrusts(t).into_iter().enumerate() {
+        self.check_saturation_box_with(t, &[0.0; 2])
+    }
+
+    /// As [`Self::check_saturation_box`], with the attitude stabiliser's moments `reserve`
+    /// (roll, pitch in N m) on top on each axis the thrusters can turn.
+    pub fn check_saturation_box_with(
+        &self,
+        t: &[f64; 4],
+        reserve: &[f64; 2],
+    ) -> Result<(), ParamsError> {
+        for (i, (fwd, rev)) in self.worst_thrusts(t, reserve).into_iter().enumerate() {
             if fwd > self.max_forward[i] + 1e-9 || rev > self.max_reverse[i] + 1e-9 {
                 return Err(ParamsError::invalid(
                     "control.saturation",
                     format!(
-                        "box {t:?} is not attainable at every heading: thruster {} would need \
-                         {fwd:.1} N forward / {rev:.1} N reverse (limits {:.1} / {:.1} N)",
+                        "box {t:?} is not attainable at every heading with the attitude \
+                         stabiliser's {reserve:?} N m: thruster {} would need {fwd:.1} N \
+                         forward / {rev:.1} N reverse (limits {:.1} / {:.1} N)",
                         i + 1,
                         self.max_forward[i],
                         self.max_reverse[i]
@@ -289,32 +374,34 @@ impl VehicleModel {
     }
 
     /// The largest box, in proportion to what each axis can get alone, that the thrusters
-    /// deliver at every heading with the gravity compensation on top.
-    pub fn attainable_box(&self) -> [f64; 4] {
+    /// deliver at every heading with the gravity compensation and the stabiliser's `reserve`
+    /// (roll, pitch in N m) on top.
+    pub fn attainable_box(&self, reserve: &[f64; 2]) -> [f64; 4] {
         let unit = |axis: usize| {
             let mut t = [0.0; 4];
             t[axis] = 1.0;
-            self.largest_scale(&t)
+            self.largest_scale(&t, reserve)
         };
         let alone = [unit(0), unit(1), unit(2), unit(3)];
-        let s = self.largest_scale(&alone);
+        let s = self.largest_scale(&alone, reserve);
         alone.map(|x| x * s)
     }
 
-    /// Largest s with `s * shape` attainable (the thrust needed is linear in s).
-    fn largest_scale(&self, shape: &[f64; 4]) -> f64 {
+    /// Largest s with `s * shape` attainable on top of `reserve` (the spread is affine in s).
+    fn largest_scale(&self, shape: &[f64; 4], reserve: &[f64; 2]) -> f64 {
         let comp = &self.allocation_pinv
             * DVector::from_column_slice(self.level_compensation().as_slice());
-        let spread = self.worst_thrusts(shape);
+        let fixed = self.worst_thrusts(&[0.0; 4], reserve);
+        let spread = self.worst_thrusts(shape, &[0.0; 2]);
         let mut s = f64::INFINITY;
-        for (i, (fwd, rev)) in spread.into_iter().enumerate() {
+        for (i, ((fwd, rev), (fwd0, rev0))) in spread.into_iter().zip(fixed).enumerate() {
             let per_unit_fwd = fwd - comp[i];
             let per_unit_rev = rev + comp[i];
             if per_unit_fwd > 1e-12 {
-                s = s.min((self.max_forward[i] - comp[i]) / per_unit_fwd);
+                s = s.min((self.max_forward[i] - fwd0) / per_unit_fwd);
             }
             if per_unit_rev > 1e-12 {
-                s = s.min((self.max_reverse[i] + comp[i]) / per_unit_rev);
+                s = s.min((self.max_reverse[i] - rev0) / per_unit_rev);
             }
         }
         s.max(0.0)
@@ -390,8 +477,12 @@ mod tests {
     #[test]
     fn attainable_box_is_attainable_and_tight() {
         let m = bluerov2();
-        let b = m.attainable_box();
-        m.check_saturation_box(&b).unwrap();
-        assert!(m.check_saturation_box(&b.map(|x| x * 1.01)).is_err());
+        for reserve in [[0.0; 2], [2.0, 2.0]] {
+            let b = m.attainable_box(&reserve);
+            m.check_saturation_box_with(&b, &reserve).unwrap();
+            assert!(m
+                .check_saturation_box_with(&b.map(|x| x * 1.01), &reserve)
+                .is_err());
+        }
     }
 }

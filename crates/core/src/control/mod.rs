@@ -39,9 +39,11 @@ pub struct StateSample {
 }
 
 impl StateSample {
-    /// eta_dot = J(eta) nu, the velocity in the world frame.
+    /// The velocity in the world frame: x, y, z rates (m/s), then the world-frame angular
+    /// velocity (rad/s), whose last entry is the yaw rate at level attitude
+    /// ([`crate::model::world_velocity`]; no Euler-rate singularity at 90 degrees of pitch).
     pub fn eta_dot(&self) -> Vector6<f64> {
-        crate::model::kinematics(&self.eta) * self.nu
+        crate::model::world_velocity(&self.eta, &self.nu)
     }
 
     /// Whether every field is finite.

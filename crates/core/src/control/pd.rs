@@ -1,10 +1,14 @@
-//! The PD law `tau = sat(-k (eta_s - X_d) - alpha eta_dot_s) + g_bar(eta_s)` on x, y, z, yaw.
+//! The PD law `tau = sat(-k (eta_s - X_d) - alpha eta_dot_s) + g_bar(eta_s)` on x, y, z, yaw,
+//! and the attitude stabiliser that holds roll and pitch at 0 (as ArduSub does) on each axis
+//! the thrusters can turn, through the same allocation. World-frame forces and the yaw moment
+//! reach the body through the rotation matrix (`R^T [0, 0, tau_yaw]`), never through Euler-rate
+//! terms, so nothing is singular at any attitude.
 
 use super::StateSample;
 use crate::axis::Axis;
 use crate::model::{wrap_angle, VehicleModel};
-use crate::params::Params;
-use nalgebra::{DVector, Vector3, Vector6};
+use crate::params::{AttitudeParams, Params};
+use nalgebra::{DVector, Vector2, Vector3, Vector6};
 
 /// A position target: NED position (m) and yaw (rad).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -49,7 +53,27 @@ pub struct PdLaw {
     kp: [f64; 4],
     kd: [f64; 4],
     saturation: [f64; 4],
+    attitude: AttitudeParams,
+    /// Whether roll and pitch can be turned by the thrusters (the stabiliser acts there).
+    stabilised: [bool; 2],
     model: VehicleModel,
+}
+
+/// The tilt of the body from level as a body-frame rotation vector on roll and pitch (rad):
+/// the axis `e_z x g` (g = world down seen in the body) times the angle between body z and
+/// world down. It equals (roll, pitch) for small angles and stays defined at any attitude.
+pub fn tilt(eta: &Vector6<f64>) -> Vector2<f64> {
+    let r = crate::model::rotation(eta[3], eta[4], eta[5]);
+    let g = r.transpose() * Vector3::z();
+    let axis = Vector2::new(g.y, -g.x);
+    let s = axis.norm();
+    let angle = s.atan2(g.z);
+    if s < 1e-12 {
+        // Level (or upside down about an undefined axis): roll about x.
+        Vector2::new(angle, 0.0)
+    } else {
+        axis * (angle / s)
+    }
 }
 
 impl PdLaw {
@@ -60,6 +84,8 @@ impl PdLaw {
             kp: params.control.kp,
             kd: params.control.kd,
             saturation,
+            attitude: params.control.attitude.clone(),
+            stabilised: model.stabilised(),
             model,
         }
     }
@@ -87,18 +113,31 @@ impl PdLaw {
         tau
     }
 
-    /// One control step: PD term, `F = J^T tau`, compensation, allocation.
+    /// The stabiliser's body moments on roll and pitch (N m): `sat(-kp tilt - kd rate)` where
+    /// the thrusters can turn that axis, 0 elsewhere.
+    pub fn stabiliser(&self, sample: &StateSample) -> [f64; 2] {
+        let tilt = tilt(&sample.eta);
+        let a = &self.attitude;
+        [0, 1].map(|k| {
+            if !self.stabilised[k] {
+                return 0.0;
+            }
+            let m = -a.kp[k] * tilt[k] - a.kd[k] * sample.nu[3 + k];
+            m.clamp(-a.limit[k], a.limit[k])
+        })
+    }
+
+    /// One control step: PD term, `F = R^T tau` and the yaw moment `R^T [0, 0, tau_yaw]`,
+    /// the stabiliser's roll and pitch moments, compensation, allocation.
     pub fn step(&self, sample: &StateSample, target: &Target) -> ThrustCommand {
         let tau = self.pd_term(sample, target);
         let (phi, theta, psi) = (sample.eta[3], sample.eta[4], sample.eta[5]);
-        let r = crate::model::rotation(phi, theta, psi);
-        let force = r.transpose() * Vector3::new(tau[0], tau[1], tau[2]);
-        // J2^T [0, 0, tau_psi]: the yaw moment expressed in body moments.
-        let (sf, cf) = phi.sin_cos();
-        let ct = theta.cos();
-        let moment = Vector3::new(0.0, sf / ct * tau[3], cf / ct * tau[3]);
+        let rt = crate::model::rotation(phi, theta, psi).transpose();
+        let force = rt * Vector3::new(tau[0], tau[1], tau[2]);
+        let [roll, pitch] = self.stabiliser(sample);
+        let moment = rt * Vector3::new(0.0, 0.0, tau[3]) + Vector3::new(roll, pitch, 0.0);
         let mut g = self.model.restoring(&sample.eta);
-        // Roll and pitch are passive: their restoring moments are left to act.
+        // The stabiliser holds roll and pitch; their restoring moments are left to act.
         g[3] = 0.0;
         g[4] = 0.0;
         let wrench = Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z) + g;
@@ -202,5 +241,61 @@ mod tests {
             "{}",
             cmd.wrench
         );
+    }
+
+    #[test]
+    fn stabiliser_rights_roll_but_not_pitch_on_the_six_thruster_frame() {
+        let l = law();
+        assert_eq!(l.model().stabilised(), [true, false]);
+        let mut eta = Vector6::zeros();
+        eta[3] = 0.2;
+        eta[4] = 0.1;
+        let [roll, pitch] = l.stabiliser(&at_rest(eta));
+        // Rolled to starboard: a moment to port, within the reserve; pitch cannot be turned.
+        assert!(roll < 0.0 && roll >= -l.attitude.limit[0], "{roll}");
+        assert_eq!(pitch, 0.0);
+        let cmd = l.step(&at_rest(eta), &hold(&eta));
+        let w = l.model().wrench(&cmd.thrusts);
+        assert!((w[3] - roll).abs() < 1e-9, "{w}");
+    }
+
+    #[test]
+    fn tilt_is_roll_and_pitch_when_small_and_defined_at_ninety_degrees() {
+        let mut eta = Vector6::zeros();
+        eta[3] = 0.01;
+        eta[4] = -0.02;
+        eta[5] = 2.0;
+        let t = tilt(&eta);
+        assert!(
+            (t[0] - 0.01).abs() < 1e-5 && (t[1] + 0.02).abs() < 1e-5,
+            "{t}"
+        );
+        eta[3] = 0.0;
+        eta[4] = std::f64::consts::FRAC_PI_2;
+        let t = tilt(&eta);
+        assert!((t[1] - std::f64::consts::FRAC_PI_2).abs() < 1e-9 && t[0].abs() < 1e-9);
+    }
+
+    #[test]
+    fn yaw_moment_is_about_the_vertical_at_any_pitch() {
+        let l = law();
+        let mut eta = Vector6::zeros();
+        eta[4] = 1.5; // near 90 degrees: the Euler map 1/cos(theta) would be 14x
+        let t = Target {
+            position: Vector3::zeros(),
+            yaw: 0.5,
+        };
+        let cmd = l.step(&at_rest(eta), &t);
+        let r = crate::model::rotation(0.0, 1.5, 0.0);
+        let world = r * cmd.wrench.fixed_rows::<3>(3);
+        assert!((world.z - cmd.tau[3]).abs() < 1e-9, "{world}");
+        assert!(cmd.wrench.iter().all(|x| x.is_finite()));
+    }
+
+    fn hold(eta: &Vector6<f64>) -> Target {
+        Target {
+            position: Vector3::new(eta[0], eta[1], eta[2]),
+            yaw: eta[5],
+        }
     }
 }

@@ -20,10 +20,55 @@ pub struct ControlParams {
     /// Fraction of the attainable box used when `saturation` is absent (0 < f <= 1).
     #[serde(default = "default_saturation_fraction")]
     pub saturation_fraction: f64,
+    /// The attitude stabiliser that holds roll and pitch at 0 in every armed mode.
+    #[serde(default)]
+    pub attitude: AttitudeParams,
+    /// The shallowest target depth accepted (m, NED z): 0 is the free surface, a positive
+    /// value keeps a margin below it. Shallower targets are refused.
+    #[serde(default)]
+    pub min_target_depth: f64,
+    /// Where pitch cannot be held, the terminal surge speed of the x-y box must stay this
+    /// fraction below the critical Munk speed (`crate::level`); a derived box is cut to it.
+    #[serde(default = "default_level_margin")]
+    pub level_margin: f64,
+}
+
+fn default_level_margin() -> f64 {
+    0.25
 }
 
 fn default_saturation_fraction() -> f64 {
     0.9
+}
+
+/// Gains and reserved moments of the attitude stabiliser, `[control.attitude]`, on roll and
+/// pitch (body K and M): `moment = sat(-kp tilt - kd rate)`, on each axis the thrusters can
+/// turn. The reserved moment is taken out of the thrusters' capacity when the saturation box
+/// is checked, so the box stays attainable with the stabiliser at its limit.
+///
+/// Defaults (1.0 N m/rad, 0.6 N m s/rad, 2 N m): the most a BlueROV2-sized roll axis
+/// (0.28 kg m^2 with added mass, W z_g = 2.3 N m/rad) tolerates through the 0.2 s round trip
+/// of the default delay bounds with a margin (the delayed linear loop is unstable from
+/// kp = 2 / kd = 0.3 and from kp = 4 / kd = 0.6 at 0.8 of that inertia; simulated).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AttitudeParams {
+    /// Tilt gains on roll and pitch (N m/rad).
+    pub kp: [f64; 2],
+    /// Rate gains on roll and pitch (N m s/rad).
+    pub kd: [f64; 2],
+    /// Largest stabiliser moment on roll and pitch (N m), reserved in the saturation check.
+    pub limit: [f64; 2],
+}
+
+impl Default for AttitudeParams {
+    fn default() -> Self {
+        Self {
+            kp: [1.0, 1.0],
+            kd: [0.6, 0.6],
+            limit: [2.0, 2.0],
+        }
+    }
 }
 
 impl ControlParams {
@@ -35,6 +80,16 @@ impl ControlParams {
                 positive(&format!("control.saturation[{i}]"), s[i])?;
             }
         }
+        for i in 0..2 {
+            non_negative(&format!("control.attitude.kp[{i}]"), self.attitude.kp[i])?;
+            non_negative(&format!("control.attitude.kd[{i}]"), self.attitude.kd[i])?;
+            non_negative(
+                &format!("control.attitude.limit[{i}]"),
+                self.attitude.limit[i],
+            )?;
+        }
+        finite("control.min_target_depth", self.min_target_depth)?;
+        non_negative("control.level_margin", self.level_margin)?;
         let f = positive("control.saturation_fraction", self.saturation_fraction)?;
         if f > 1.0 {
             return Err(ParamsError::invalid(
@@ -45,11 +100,19 @@ impl ControlParams {
         Ok(())
     }
 
-    /// The saturation box in force: the configured one, or the derived one.
+    /// The saturation box in force: the configured one, or the derived one (the attainable
+    /// box times `saturation_fraction`, its x-y part cut to the level-flight envelope).
     pub fn saturation_box(&self, model: &VehicleModel) -> [f64; 4] {
         self.saturation.unwrap_or_else(|| {
-            let b = model.attainable_box();
-            b.map(|x| x * self.saturation_fraction)
+            let mut b = model
+                .attainable_box(&self.attitude.limit)
+                .map(|x| x * self.saturation_fraction);
+            let level = crate::level::LevelFlight::check(model, &b, self.level_margin);
+            if let Some(xy) = level.largest_xy {
+                b[0] = b[0].min(xy);
+                b[1] = b[1].min(xy);
+            }
+            b
         })
     }
 }

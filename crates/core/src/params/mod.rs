@@ -16,7 +16,7 @@ mod vehicle;
 
 pub use crate::axis::AXIS_NAMES;
 pub use certificate::{CertificateParams, CoupledMode, Formulation, PlantOverride};
-pub use control::{ControlParams, DelayBounds};
+pub use control::{AttitudeParams, ControlParams, DelayBounds};
 pub use error::ParamsError;
 pub(crate) use error::{finite, non_negative, positive};
 pub use sections::{FailsafeAction, FailsafeParams, SecurityParams, SitlParams, StreamParams};
@@ -119,7 +119,10 @@ impl Params {
     /// box plus the gravity compensation must be attainable by the thrusters at every heading).
     pub fn model(&self) -> Result<VehicleModel, ParamsError> {
         let model = VehicleModel::new(&self.vehicle, &self.thrusters)?;
-        model.check_saturation_box(&self.control.saturation_box(&model))?;
+        model.check_saturation_box_with(
+            &self.control.saturation_box(&model),
+            &self.control.attitude.limit,
+        )?;
         Ok(model)
     }
 }

@@ -31,6 +31,11 @@ pub struct VehicleParams {
     pub linear_damping: [f64; 6],
     /// Quadratic damping derivatives X_uu, Y_vv, Z_ww (N s^2/m^2), K_pp, M_qq, N_rr (N m s^2/rad^2); <= 0.
     pub quadratic_damping: [f64; 6],
+    /// Height of the hull (m), a box centred on the centre of buoyancy: buoyancy scales with
+    /// the part of it below the free surface (z = 0), so a positively buoyant vehicle floats.
+    /// Absent: no free surface (the vehicle is always fully submerged).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hull_height: Option<f64>,
 }
 
 impl VehicleParams {
@@ -42,6 +47,9 @@ impl VehicleParams {
             finite(&format!("vehicle.cog[{i}]"), self.cog[i])?;
             finite(&format!("vehicle.cob[{i}]"), self.cob[i])?;
             positive(&format!("vehicle.inertia[{i}]"), self.inertia[i])?;
+        }
+        if let Some(h) = self.hull_height {
+            positive("vehicle.hull_height", h)?;
         }
         for (name, arr) in [
             ("added_mass", &self.added_mass),
