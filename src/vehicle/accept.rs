@@ -43,6 +43,8 @@ pub(super) struct Conditions {
     pub delay: Option<f64>,
     /// Measured delay rate (s/s).
     pub delay_rate: Option<f64>,
+    /// The shallowest target depth accepted (m, NED z; 0 is the surface).
+    pub min_depth: f64,
 }
 
 /// The gate that decides targets and the target in force.
@@ -96,6 +98,12 @@ impl Acceptance {
         if !target.position.iter().all(|x| x.is_finite()) || !target.yaw.is_finite() {
             return Err(TargetRefusal::NonFinite);
         }
+        if target.position.z < now.min_depth {
+            return Err(TargetRefusal::AboveSurface {
+                z: target.position.z,
+                min: now.min_depth,
+            });
+        }
         if now.plant_lost {
             return Err(TargetRefusal::PlantLinkLost);
         }
@@ -126,6 +134,7 @@ impl Vehicle {
             delay_failsafe: self.failsafes.delay_violation(),
             delay: self.delay.delay(),
             delay_rate: self.delay.rate(),
+            min_depth: self.params.control.min_target_depth,
         };
         match self.acceptance.decide(target, &now) {
             Ok(accepted) => {

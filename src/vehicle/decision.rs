@@ -55,6 +55,13 @@ pub enum TargetRefusal {
     DelayFailsafe(Violation),
     /// The gate refused.
     Gate(GateRefusal),
+    /// The target is above the surface, or shallower than `[control] min_target_depth`.
+    AboveSurface {
+        /// The target's depth (m, NED z).
+        z: f64,
+        /// The shallowest depth accepted (m).
+        min: f64,
+    },
 }
 
 impl From<&str> for GateAcceptance {
@@ -103,6 +110,10 @@ impl fmt::Display for TargetRefusal {
             Self::NoFreshState => f.write_str("no fresh vehicle state"),
             Self::DelayFailsafe(v) => write!(f, "delay failsafe: {v}"),
             Self::Gate(refusal) => fmt::Display::fmt(refusal, f),
+            Self::AboveSurface { z, min } => write!(
+                f,
+                "above the surface: z {z:.2} m (NED), the shallowest target is z {min:.2} m"
+            ),
         }
     }
 }

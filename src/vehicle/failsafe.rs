@@ -223,8 +223,8 @@ impl Vehicle {
             }
             FailsafeAction::Surface => {
                 if let Some(l) = self.latest {
-                    self.acceptance
-                        .override_by_failsafe(Some(surface_at(&l.sample)));
+                    let up = surface_at(&l.sample, self.surface_depth());
+                    self.acceptance.override_by_failsafe(Some(up));
                     self.mode = Mode::Surface;
                 }
             }

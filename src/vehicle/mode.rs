@@ -152,7 +152,7 @@ impl Vehicle {
                 ));
             };
             let t = match mode {
-                Mode::Surface => surface_at(&s),
+                Mode::Surface => surface_at(&s, self.surface_depth()),
                 _ => hold_at(&s),
             };
             if self.armed {

@@ -25,15 +25,24 @@ pub(super) fn hold_at(s: &StateSample) -> Target {
     }
 }
 
-/// Goes to the surface (z = 0) right above where `s` has the vehicle, on its heading.
-pub(super) fn surface_at(s: &StateSample) -> Target {
+/// Goes up to `depth` (the surface target, [`Vehicle::surface_depth`]) right above where `s`
+/// has the vehicle, on its heading.
+pub(super) fn surface_at(s: &StateSample, depth: f64) -> Target {
     Target {
-        position: Vector3::new(s.eta[0], s.eta[1], 0.0),
+        position: Vector3::new(s.eta[0], s.eta[1], depth),
         yaw: s.eta[5],
     }
 }
 
 impl Vehicle {
+    /// The depth SURFACE rises to (m, NED z): where the vehicle floats at rest (its hull's
+    /// top just out of the water), or `[control] min_target_depth` if that is deeper; 0 for a
+    /// vehicle that does not float. ArduSub likewise holds just below its SURFACE_DEPTH.
+    pub(super) fn surface_depth(&self) -> f64 {
+        let float = self.law.model().floating_depth().unwrap_or(0.0);
+        float.max(self.params.control.min_target_depth)
+    }
+
     /// SET_POSITION_TARGET_LOCAL_NED: read against the current pose, then proposed.
     pub(super) fn handle_local_target(&mut self, m: &SET_POSITION_TARGET_LOCAL_NED_DATA) {
         if !self.guided_target_allowed(m.target_system) {

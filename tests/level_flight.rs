@@ -1,0 +1,174 @@
+//! Level flight and the free surface (issue 11), flown in lockstep: the real `rov-sitl` vehicle
+//! (quaternion plant with a free surface) and the real bridge endpoint joined by MAVLink frames.
+//!
+//! - the acceptance flight: default params, a (10, 8, +2) m target with half a turn of heading at
+//!   the largest certified delay, reached with |roll| and |pitch| below 15 degrees all the way;
+//! - a disarmed, positively buoyant vehicle rises at its terminal speed and floats for good;
+//! - a target above the surface is refused, with a STATUSTEXT that says so;
+//! - SURFACE rises to where the vehicle floats, not below it and not out of the water.
+
+use rovbridge_testkit as common;
+
+use common::lockstep::Loop;
+use common::*;
+use nalgebra::Vector3;
+use rovbridge::control::Target;
+use rovbridge::params::{DelaySpec, Params};
+
+fn params() -> Params {
+    Params::load(default_params()).unwrap()
+}
+
+/// The default params with the vehicle starting `z` metres down, at rest, and a constant
+/// one-way link delay of `ms` in each direction.
+fn params_at(z: f64, ms: u32) -> Params {
+    let mut p = params();
+    p.sitl.initial_position = [0.0, 0.0, z];
+    p.link.delay = format!("const:{ms}").parse::<DelaySpec>().unwrap();
+    p.validate().unwrap();
+    p
+}
+
+/// Largest |roll| and |pitch| (rad) of the plant so far, updated after every sample.
+#[derive(Default)]
+struct Tilt {
+    roll: f64,
+    pitch: f64,
+}
+
+impl Tilt {
+    fn watch(&mut self, l: &Loop) {
+        let e = l.sim.plant().eta();
+        self.roll = self.roll.max(e[3].abs());
+        self.pitch = self.pitch.max(e[4].abs());
+    }
+}
+
+#[test]
+fn oblique_target_with_a_half_turn_at_the_largest_delay_is_flown_level() {
+    let p = params();
+    // Half the certified round trip each way: d = d2.
+    let one_way = (p.delay.d2 * 1e3 / 2.0).round() as u32;
+    let mut l = Loop::new(&params_at(p.sitl.initial_position[2], one_way));
+    l.arm_guided();
+    let goal = [10.0, 8.0, 2.0];
+    let yaw = std::f64::consts::PI;
+    l.bridge
+        .propose_target(
+            Target {
+                position: Vector3::from(goal),
+                yaw,
+            },
+            "test",
+        )
+        .unwrap();
+    let mut tilt = Tilt::default();
+    let start = l.now();
+    l.run_until(start + 300.0, |l| {
+        tilt.watch(l);
+        let e = l.sim.plant().eta();
+        let heading = rovbridge::model::wrap_angle(e[5] - yaw).abs();
+        l.distance(goal) < 0.05 && heading < 0.02
+    });
+    let took = l.now() - start;
+    let d = l.bridge.measured_delay().unwrap();
+    println!(
+        "reached in {took:.1} s at d = {d:.3} s; largest |roll| {:.2} deg, |pitch| {:.2} deg",
+        tilt.roll.to_degrees(),
+        tilt.pitch.to_degrees()
+    );
+    assert!((d - p.delay.d2).abs() < 2e-3, "delay {d}");
+    assert!(
+        l.distance(goal) < 0.05,
+        "not reached: {}",
+        l.sim.plant().eta()
+    );
+    assert!(
+        tilt.roll < 15f64.to_radians() && tilt.pitch < 15f64.to_radians(),
+        "roll {:.1} deg, pitch {:.1} deg",
+        tilt.roll.to_degrees(),
+        tilt.pitch.to_degrees()
+    );
+}
+
+#[test]
+fn disarmed_buoyant_vehicle_rises_and_then_floats_at_the_surface_for_good() {
+    let mut l = Loop::new(&params_at(5.0, 0));
+    let model = l.sim.plant().model().clone();
+    let float = model.floating_depth().unwrap();
+    l.run_until(10.0, |_| false);
+    // B - W = 2 N against the heave damping: about 0.17 m/s upwards.
+    let w = l.sim.plant().nu()[2];
+    assert!((-0.18..-0.16).contains(&w), "rise speed {w}");
+    l.run_until(120.0, |_| false);
+    let mut range = (f64::INFINITY, f64::NEG_INFINITY);
+    l.run_until(180.0, |l| {
+        let z = l.sim.plant().eta()[2];
+        range = (range.0.min(z), range.1.max(z));
+        false
+    });
+    println!(
+        "afloat: z in [{:.4}, {:.4}] m, floating depth {float:.4} m",
+        range.0, range.1
+    );
+    assert!(
+        (range.0 - float).abs() < 2e-3 && (range.1 - float).abs() < 2e-3,
+        "z in {range:?}, floating depth {float}"
+    );
+    assert!(!l.bridge.is_armed());
+}
+
+#[test]
+fn target_above_the_surface_is_refused_and_says_so() {
+    let mut l = Loop::new(&params_at(2.0, 0));
+    l.arm_guided();
+    let before = l.bridge.target();
+    let refusal = l
+        .bridge
+        .propose_target(
+            Target {
+                position: Vector3::new(1.0, 1.0, -0.5),
+                yaw: 0.0,
+            },
+            "test",
+        )
+        .unwrap_err();
+    assert!(
+        refusal.to_string().contains("above the surface"),
+        "{refusal}"
+    );
+    l.run_until(l.now() + 0.1, |_| false);
+    assert!(
+        l.texts
+            .iter()
+            .any(|t| t.contains("Target refused") && t.contains("above the surface")),
+        "{:?}",
+        l.texts
+    );
+    assert_eq!(l.bridge.target(), before);
+}
+
+#[test]
+fn surface_mode_rises_to_where_the_vehicle_floats() {
+    let mut l = Loop::new(&params_at(3.0, 0));
+    let float = l.sim.plant().model().floating_depth().unwrap();
+    l.arm_guided();
+    l.bridge.set_mode_number(9).expect("SURFACE");
+    let target = l.bridge.target().unwrap();
+    assert!((target.position.z - float).abs() < 1e-12, "{target:?}");
+    let mut range = (f64::INFINITY, f64::NEG_INFINITY);
+    l.run_until(l.now() + 90.0, |l| {
+        let z = l.sim.plant().eta()[2];
+        range = (range.0.min(z), range.1.max(z));
+        false
+    });
+    let z = l.sim.plant().eta()[2];
+    println!(
+        "SURFACE: z in [{:.4}, {:.4}], ends at {z:.4}, floats at {float:.4}",
+        range.0, range.1
+    );
+    // Up, never deeper than where it started and never out of the water beyond its float line.
+    assert!(range.1 <= 3.0 + 1e-3, "{range:?}");
+    assert!(range.0 > float - 0.05, "{range:?}");
+    assert!((z - float).abs() < 0.01, "ends at {z}, floats at {float}");
+}
