@@ -146,10 +146,16 @@ fn coupled_requirement_decides_targets() {
     assert!(ok
         .decide(&at_rest([50.0, -20.0, 3.0, 1.0], d.d2 * 0.5, 0.0))
         .accepted());
-    // 2 m/s on x and on y: inside each axis's 2.91 m/s, but 106 J > the 59 J energy bound.
+    // 0.95 of the per-axis speed bound on x and on y (0.56 m/s with the level-flight x-y box of
+    // 2.5 N): inside each axis's bound, but above the coupled energy bound.
+    let v = 0.95
+        * c.axes[0]
+            .velocity_bound
+            .unwrap()
+            .min(c.axes[1].velocity_bound.unwrap());
     let mut fast = at_rest([1.0; 4], d.d2 * 0.5, 0.0);
-    fast.axes[0].velocity = 2.0;
-    fast.axes[1].velocity = -2.0;
+    fast.axes[0].velocity = v;
+    fast.axes[1].velocity = -v;
     let r = ok.decide(&fast);
     assert!(
         matches!(

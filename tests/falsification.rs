@@ -257,7 +257,7 @@ fn positive_controls_are_flagged_by_the_same_monitor() {
 /// The full 6-DOF plant `plant_params` flown by the delayed PD law of `law_params`: the bridge's
 /// state samples at `[sitl] sample_hz`, each command computed from the latest sample at least
 /// d(t) old. Stops early once within 1 cm / 0.01 rad and nearly at rest for 2 s. Returns the
-/// final error on x, y, z, yaw.
+/// final error on x, y, z, yaw and the largest |roll| or |pitch| (rad) on the way.
 fn fly_6dof(
     law_params: &Params,
     plant_params: &Params,
@@ -266,7 +266,7 @@ fn fly_6dof(
     target: Target,
     seconds: f64,
     profile: &Profile,
-) -> [f64; 4] {
+) -> ([f64; 4], f64) {
     let law = PdLaw::new(law_params, law_params.model().unwrap());
     let mut plant = Plant::new(plant_params).unwrap();
     plant.set_state(eta0, nu0);
@@ -277,6 +277,7 @@ fn fly_6dof(
     let mut used = f64::NAN;
     let (mut t, mut next_sample, mut settled) = (0.0, sample_dt, 0.0);
     let mut cmd = law.step(&hist[0].1, &target);
+    let mut tilt = 0.0f64;
     while t < seconds && settled < 2.0 {
         let want = t - profile.at(t);
         while hist.len() > 1 && hist[1].0 <= want + 1e-12 {
@@ -293,6 +294,7 @@ fn fly_6dof(
             hist.push_back((t, plant.sample()));
             next_sample += sample_dt;
             let e = target.error(plant.eta());
+            tilt = tilt.max(plant.eta()[3].abs()).max(plant.eta()[4].abs());
             let still = plant.nu().iter().all(|v| v.abs() < 0.01);
             let close = e[..3].iter().all(|x| x.abs() < 0.01) && e[3].abs() < 0.01;
             settled = if still && close {
@@ -302,7 +304,7 @@ fn fly_6dof(
             };
         }
     }
-    target.error(plant.eta())
+    (target.error(plant.eta()), tilt)
 }
 
 /// The plant at one corner of the certified ranges: added mass (and inertia) times
@@ -317,6 +319,10 @@ fn corner(p: &Params, added: f64, damping: f64) -> Params {
     }
     q
 }
+
+/// Flight time of the far 6-DOF targets (s): up to 28 m at the level-flight envelope's speeds
+/// (0.2-0.35 m/s with the 2.5 N x-y box) takes up to about 130 s.
+const FAR_SECS: f64 = 180.0;
 
 #[test]
 fn coupled_6dof_flights_converge_across_headings_masses_and_delays() {
@@ -345,6 +351,10 @@ fn coupled_6dof_flights_converge_across_headings_masses_and_delays() {
     let mut rng = SmallRng::seed_from_u64(7);
     let n = 300;
     let mut worst = [0.0f64; 4];
+    let mut max_tilt = [0.0f64; 2];
+    let model = p.model().unwrap();
+    let level =
+        rovbridge::level::LevelFlight::check(&model, &p.control.saturation_box(&model), 0.0);
     for k in 0..n {
         let plant = &plants[k % plants.len()];
         let psi0 = rng.gen_range(-std::f64::consts::PI..std::f64::consts::PI);
@@ -353,7 +363,9 @@ fn coupled_6dof_flights_converge_across_headings_masses_and_delays() {
             position: Vector3::new(
                 rng.gen_range(-20.0..20.0),
                 rng.gen_range(-20.0..20.0),
-                rng.gen_range(0.0..10.0),
+                // At least 0.5 m down: above z = 0.127 m the hull of the free-surface plant
+                // breaks the surface, where the vehicle floats instead of holding its depth.
+                rng.gen_range(0.5..10.0),
             ),
             yaw: rng.gen_range(-3.1..3.1),
         };
@@ -373,17 +385,21 @@ fn coupled_6dof_flights_converge_across_headings_masses_and_delays() {
         let mut rate = 0.0;
         // Even flights: a random rate-limited walk over [0, d2]; odd: constant d2.
         let profile = if k % 2 == 0 {
-            Profile::build(60.0, 0.0, d.d2, r.gen_range(0.0..d.d2), move |_, _| {
+            Profile::build(FAR_SECS, 0.0, d.d2, r.gen_range(0.0..d.d2), move |_, _| {
                 if r.gen_bool(0.01) {
                     rate = r.gen_range(d.mu1..d.mu2);
                 }
                 rate
             })
         } else {
-            Profile::build(60.0, 0.0, d.d2, d.d2, |_, _| 0.0)
+            Profile::build(FAR_SECS, 0.0, d.d2, d.d2, |_, _| 0.0)
         };
         check_profile(&profile, 0.0, d.d2, d.mu1, d.mu2);
-        let e = fly_6dof(&p, plant, eta0, nu0, tgt, 60.0, &profile);
+        let (e, tilt) = fly_6dof(&p, plant, eta0, nu0, tgt, FAR_SECS, &profile);
+        // Started inside the level-flight envelope (horizontal speed at most the terminal
+        // surge speed of the box), or faster (the bridge accepts up to the certified bound).
+        let i = usize::from(vw.xy().norm() > level.surge_speed);
+        max_tilt[i] = max_tilt[i].max(tilt);
         for (w, x) in worst.iter_mut().zip(e) {
             *w = w.max(x.abs());
         }
@@ -394,7 +410,20 @@ fn coupled_6dof_flights_converge_across_headings_masses_and_delays() {
             corners[k % corners.len()]
         );
     }
-    println!("{n} coupled 6-DOF flights converged; largest final error {worst:?}");
+    println!(
+        "{n} coupled 6-DOF flights converged; largest final error {worst:?}; largest |roll| or \
+         |pitch| {:.1} deg from inside the level envelope, {:.1} deg from faster starts",
+        max_tilt[0].to_degrees(),
+        max_tilt[1].to_degrees()
+    );
+    // Level flight (docs/level-flight.md): with the level-flight box no flight tilts towards the
+    // 60-89 degrees of the former 40 N box (measured: 24.6 deg from inside the envelope, 29.6
+    // from faster starts, from the Munk moment of surging and heaving at once over 5 m of depth
+    // change at the plant corners). Not the 15 degrees of the acceptance flight: see the note.
+    assert!(
+        max_tilt[0].max(max_tilt[1]) < 35f64.to_radians(),
+        "{max_tilt:?}"
+    );
 }
 
 /// A BlueROV2 whose sway added mass equals its surge added mass (m_u = m_v = 20.6 kg), bounds

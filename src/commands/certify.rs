@@ -79,8 +79,15 @@ pub fn run(args: CertifyArgs) -> anyhow::Result<()> {
     } else {
         None
     };
+    let model = params.model()?;
+    let level = crate::level::LevelFlight::check(
+        &model,
+        &params.control.saturation_box(&model),
+        params.control.level_margin,
+    );
     if args.json {
         let mut v = serde_json::to_value(&cert)?;
+        v["level_flight"] = serde_json::to_value(level)?;
         if let Some(m) = &margins {
             v["margins"] = serde_json::to_value(m)?;
         }
@@ -93,6 +100,7 @@ pub fn run(args: CertifyArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print_text(path, &cert, cache.as_ref(), margins.as_deref());
+        println!("  {}", level.describe());
     }
     Ok(())
 }
