@@ -436,16 +436,16 @@ fn heavy() -> Params {
     deep(p)
 }
 
-/// Flies `p` from rest at `eta0` towards `target` with the bridge's PD law and stabiliser, the
-/// command computed from the state `delay` seconds old; returns the largest tilt from level
-/// (rad) and the plant at the end.
-fn fly_with_law(
-    p: &Params,
-    eta0: Vector6<f64>,
-    target: rovbridge_core::control::Target,
-    secs: f64,
-    delay: f64,
-) -> (f64, Plant) {
+/// Flies `p` from rest `DEEP` down, heading north with `[roll, pitch]`, towards `north` metres
+/// ahead at the same depth, with the bridge's PD law and stabiliser, the command computed from
+/// the state 0.2 s (d2) old; returns the largest tilt from level (rad) and the plant at the end.
+fn fly_with_law(p: &Params, tilt0: [f64; 2], north: f64, secs: f64) -> (f64, Plant) {
+    let delay = p.delay.d2;
+    let eta0 = Vector6::new(0.0, 0.0, DEEP, tilt0[0], tilt0[1], 0.0);
+    let target = rovbridge_core::control::Target {
+        position: Vector3::new(north, 0.0, DEEP),
+        yaw: 0.0,
+    };
     let law = rovbridge_core::control::PdLaw::new(p, p.model().unwrap());
     let mut plant = Plant::new(p).unwrap();
     plant.set_state(eta0, Vector6::zeros());
@@ -477,17 +477,7 @@ fn heavy_holds_roll_and_pitch_and_surges_level_at_full_thrust() {
     let b = p.control.saturation_box(&m);
     let full = m.attainable_box(&p.control.attitude.limit);
     assert!((b[0] - 0.9 * full[0]).abs() < 1e-9 && b[0] > 20.0, "{b:?}");
-    let far = rovbridge_core::control::Target {
-        position: Vector3::new(30.0, 0.0, DEEP),
-        yaw: 0.0,
-    };
-    let (tilt, plant) = fly_with_law(
-        &p,
-        Vector6::new(0.0, 0.0, DEEP, 0.0, 0.0, 0.0),
-        far,
-        20.0,
-        0.2,
-    );
+    let (tilt, plant) = fly_with_law(&p, [0.0; 2], 30.0, 20.0);
     println!(
         "Heavy, full-thrust surge ({:.1} N): {:.2} m/s, largest tilt {:.2} deg",
         b[0],
@@ -501,17 +491,7 @@ fn heavy_holds_roll_and_pitch_and_surges_level_at_full_thrust() {
     assert!((u - terminal).abs() < 0.02 * terminal, "{u} vs {terminal}");
     assert!(tilt < 10f64.to_radians(), "{} deg", tilt.to_degrees());
     // A step of 0.3 rad in roll and in pitch at a hold: back within 1 degree.
-    let here = rovbridge_core::control::Target {
-        position: Vector3::new(0.0, 0.0, DEEP),
-        yaw: 0.0,
-    };
-    let (_, plant) = fly_with_law(
-        &p,
-        Vector6::new(0.0, 0.0, DEEP, 0.3, 0.3, 0.0),
-        here,
-        10.0,
-        0.2,
-    );
+    let (_, plant) = fly_with_law(&p, [0.3, 0.3], 0.0, 10.0);
     let e = plant.eta();
     assert!(
         e[3].abs() < 1f64.to_radians() && e[4].abs() < 1f64.to_radians(),
