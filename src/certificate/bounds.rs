@@ -196,6 +196,7 @@ mod tests {
             assert!(c1 <= c2 && ax.damping[1] >= ax.damping_linear[1] + c2 * v - 1e-9);
             assert!(ax.damping[0] == ax.damping_linear[0]);
         }
-        assert_eq!(a[0].saturation, 40.0);
+        // The file's x box (2.5 N since the level-flight envelope, docs/level-flight.md).
+        assert_eq!(a[0].saturation, p.control.saturation.unwrap()[0]);
     }
 }

@@ -514,14 +514,17 @@ mod tests {
 
     #[test]
     fn bluerov2_bounds_follow_from_the_energy_argument() {
-        let d = data_for(&bluerov2());
+        let p = bluerov2();
+        let d = data_for(&p);
         let pl = &d.plant;
         // m_u = 17.0, m_v = 24.2 (Wu 2018), widened by 10 %.
         assert!((pl.inertia_gap - (24.2 * 1.1 - 17.0 * 0.9)).abs() < 1e-9);
         assert!((pl.xy_mass[0] - 15.3).abs() < 1e-9 && (pl.xy_mass[1] - 26.62).abs() < 1e-9);
         // The energy bound covers a vehicle at the largest sustained speed in any direction:
         // sqrt2 T = l v + c v^2 along a body axis with the weakest damping.
-        let v_sust = terminal_speed(pl.xy_damping[0], 18.18 * 0.9, 2f64.sqrt() * 40.0).unwrap();
+        // (T: the file's x-y box, 2.5 N since the level-flight envelope.)
+        let t = p.control.saturation.unwrap()[0];
+        let v_sust = terminal_speed(pl.xy_damping[0], 18.18 * 0.9, 2f64.sqrt() * t).unwrap();
         assert!(pl.kinetic_energy(v_sust, 0.0) <= pl.energy_bound);
         assert!((pl.speed_bound - (2.0 * pl.energy_bound / pl.xy_mass[0]).sqrt()).abs() < 1e-9);
         assert!((pl.coriolis_gain - pl.inertia_gap * pl.yaw_rate_bound).abs() < 1e-9);
