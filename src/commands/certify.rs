@@ -5,7 +5,8 @@
 use crate::certificate::margins::{margins, AxisMargins, Margin};
 use crate::certificate::paper::{verdict, CaseFile, CASES};
 use crate::certificate::{
-    axis_plants, certify, certify_coupled, load_or_solve, CacheOutcome, Certificate, Formulation,
+    axis_plants, certify, certify_coupled, load_or_solve, AxisPlant, AxisStatus, CacheOutcome,
+    Certificate, Formulation,
 };
 use crate::params::Params;
 use anyhow::Context;
@@ -99,10 +100,35 @@ pub fn run(args: CertifyArgs) -> anyhow::Result<()> {
         };
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        print_text(path, &cert, cache.as_ref(), margins.as_deref());
+        print_text(
+            path,
+            &cert,
+            cache.as_ref(),
+            margins.as_deref(),
+            params.delay.d2,
+        );
         println!("  {}", level.describe());
     }
     Ok(())
+}
+
+/// For an axis the solver could not certify: "no certificate found" and the likely cause with
+/// its numbers (the gains against the lightest inertia and the weakest damping at the largest
+/// delay, where the delayed loop is least stable). `None` for a certified or uncontrolled axis.
+fn no_certificate_hint(p: &AxisPlant, status: &AxisStatus, d2: f64) -> Option<String> {
+    match status {
+        AxisStatus::Certified | AxisStatus::NotControlled => None,
+        _ => Some(format!(
+            "no certificate found: likely cause, gains k = {} / alpha = {} too high for the \
+             lightest inertia m1 = {:.4} with the weakest damping D1 = {:.4} at d2 = {d2} s \
+             (alpha d2 / m1 = {:.2}); try lower gains, a smaller d2, or check the plant bounds",
+            p.kp,
+            p.kd,
+            p.mass[0],
+            p.damping[0],
+            p.kd * d2 / p.mass[0],
+        )),
+    }
 }
 
 /// The directory beside a params file.
@@ -133,6 +159,7 @@ fn print_text(
     cert: &Certificate,
     cache: Option<&CacheOutcome>,
     margins: Option<&[AxisMargins]>,
+    d2: f64,
 ) {
     println!(
         "certificate for {} ({}): {}",
@@ -159,6 +186,9 @@ fn print_text(
     for a in &cert.axes {
         let p = &a.plant;
         println!("  {}: {}", a.axis, a.status.describe());
+        if let Some(hint) = no_certificate_hint(&a.plant, &a.status, d2) {
+            println!("    {hint}");
+        }
         println!(
             "    derived: k {} alpha {} T {} | m [{:.4}, {:.4}] | lambda [{:.4}, {:.4}] c [{:.4}, \
              {:.4}] | terminal speed {} | speed bound {} | D [{:.4}, {:.4}]",
@@ -308,4 +338,25 @@ fn paper_cases(dir: &Path, json: bool) -> anyhow::Result<()> {
          `cargo test --test certificate paper_cases -- --nocapture`."
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_failed_axis_gets_the_likely_cause_with_its_numbers() {
+        let p = Params::load(concat!(env!("CARGO_MANIFEST_DIR"), "/params/bluerov2.toml")).unwrap();
+        let plant = axis_plants(&p).unwrap().remove(3);
+        let failed = AxisStatus::SolverFailed {
+            solver_status: "NumericalError".into(),
+        };
+        let hint = no_certificate_hint(&plant, &failed, 0.2).unwrap();
+        assert!(hint.starts_with("no certificate found"), "{hint}");
+        assert!(
+            hint.contains("m1 = 0.2520") && hint.contains("D1 = 0.0630"),
+            "{hint}"
+        );
+        assert!(no_certificate_hint(&plant, &AxisStatus::Certified, 0.2).is_none());
+    }
 }
