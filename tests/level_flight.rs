@@ -5,7 +5,9 @@
 //!   the largest certified delay, reached with |roll| and |pitch| below 15 degrees all the way;
 //! - a disarmed, positively buoyant vehicle rises at its terminal speed and floats for good;
 //! - a target above the surface is refused, with a STATUSTEXT that says so;
-//! - SURFACE rises to where the vehicle floats, not below it and not out of the water.
+//! - SURFACE rises to where the vehicle floats, not below it and not out of the water;
+//! - and the acceptance flight again through the processes (`rovbridge sim --lockstep`, a ground
+//!   station on UDP reading ATTITUDE).
 
 use rovbridge_testkit as common;
 
@@ -14,6 +16,7 @@ use common::*;
 use nalgebra::Vector3;
 use rovbridge::control::Target;
 use rovbridge::params::{DelaySpec, Params};
+use std::time::Duration;
 
 fn params() -> Params {
     Params::load(default_params()).unwrap()
@@ -171,4 +174,55 @@ fn surface_mode_rises_to_where_the_vehicle_floats() {
     assert!(range.1 <= 3.0 + 1e-3, "{range:?}");
     assert!(range.0 > float - 0.05, "{range:?}");
     assert!((z - float).abs() < 0.01, "ends at {z}, floats at {float}");
+}
+
+#[tokio::test]
+async fn rovbridge_sim_flies_the_acceptance_target_level_near_d2() {
+    let p = params();
+    // In real time the processes add scheduling jitter to the injected round trip (10 ms
+    // measured on an idle machine), which would trip the delay failsafe at exactly d2: 40 ms
+    // below it, for a loaded machine (d2 itself is flown in lockstep above).
+    let round_trip_ms = p.delay.d2 * 1e3 - 40.0;
+    let one_way = format!("const:{}", round_trip_ms / 2.0);
+    let mut gcs = Gcs::bind().await;
+    let sim = start_sim(&gcs, &["--speedup", "4", "--link-delay", &one_way]).await;
+    gcs.wait_heartbeat().await;
+    gcs.wait_delay_measured().await;
+    gcs.arm_guided().await;
+    let (goal, yaw) = ([10.0f32, 8.0, 2.0], std::f32::consts::PI);
+    gcs.target_until_accepted(goal, yaw).await;
+    let (mut roll, mut pitch, mut heading) = (0.0f32, 0.0f32, f32::NAN);
+    let (mut delay_ms, mut samples) = (0.0f32, 0u32);
+    gcs.wait_for(Duration::from_secs(240), "level arrival", |m| match m {
+        mavlink::dialects::common::MavMessage::ATTITUDE(a) => {
+            roll = roll.max(a.roll.abs());
+            pitch = pitch.max(a.pitch.abs());
+            heading = a.yaw;
+            samples += 1;
+            None
+        }
+        mavlink::dialects::common::MavMessage::NAMED_VALUE_FLOAT(v)
+            if v.name.starts_with(b"DELAY_MS") =>
+        {
+            delay_ms = delay_ms.max(v.value);
+            None
+        }
+        mavlink::dialects::common::MavMessage::LOCAL_POSITION_NED(q) => {
+            let d = ((q.x - goal[0]).powi(2) + (q.y - goal[1]).powi(2) + (q.z - goal[2]).powi(2))
+                .sqrt();
+            let turned = (heading.abs() - yaw).abs() < 0.05;
+            (d < 0.05 && turned).then_some(())
+        }
+        _ => None,
+    })
+    .await;
+    println!(
+        "rovbridge sim: reached; largest |roll| {:.2} deg, |pitch| {:.2} deg over {samples} \
+         ATTITUDE; largest DELAY_MS {delay_ms:.1}",
+        roll.to_degrees(),
+        pitch.to_degrees()
+    );
+    assert!(delay_ms >= round_trip_ms as f32 - 1.0, "{delay_ms}");
+    assert!(roll < 15f32.to_radians() && pitch < 15f32.to_radians());
+    drop(sim);
 }
