@@ -3,7 +3,7 @@
 
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
-use rovbridge::link::{Link, LinkAddr};
+use rovbridge::link::{Link, LinkAddr, OnlyFrom};
 use rovbridge::params::Params;
 use rovbridge::vehicle::Vehicle;
 use std::path::PathBuf;
@@ -66,6 +66,11 @@ struct RunArgs {
     /// Vehicle (plant) link.
     #[arg(long, default_value = "udpin:127.0.0.1:14660")]
     plant: LinkAddr,
+    /// The vehicle's address (HOST:PORT): plant-link datagrams from anywhere else are dropped.
+    /// Default: the peer of a `udpout:` plant link, or else the first address that speaks on it
+    /// (trust on first use).
+    #[arg(long, value_name = "HOST:PORT")]
+    vehicle: Option<std::net::SocketAddr>,
 }
 
 #[derive(Debug, Args)]
@@ -123,7 +128,12 @@ async fn run(a: RunArgs) -> anyhow::Result<()> {
     let services = services(&a.common)?;
     let gcs = Link::open(&a.common.gcs).await?;
     let gcs = secure_gcs(gcs, &a.common, services.allow_list_of(&vehicle))?;
-    let plant = Link::open(&a.plant).await?;
+    let mut plant = Link::open(&a.plant).await?;
+    plant.only_from(
+        a.vehicle
+            .or(plant.fixed_peer())
+            .map_or(OnlyFrom::FirstHeard, OnlyFrom::Addr),
+    );
     println!("rovbridge ready gcs={} plant={}", gcs.local, plant.local);
     rovbridge::runner::run_with(vehicle, gcs, plant, services, shutdown).await?;
     Ok(())

@@ -9,7 +9,7 @@ use anyhow::Context;
 use clap::Parser;
 use rov_sitl::sim::{LogEvent, Nanos, VehicleSim};
 use rovbridge_core::contract;
-use rovbridge_core::link::{Link, LinkAddr};
+use rovbridge_core::link::{Link, LinkAddr, OnlyFrom};
 use rovbridge_core::params::{
     parse_directed_delay, parse_directed_probability, DelaySpec, Directed, Params,
 };
@@ -82,6 +82,11 @@ async fn run(args: Args, params: Params) -> anyhow::Result<()> {
     let model = params.model()?;
     let mut sim = VehicleSim::new(&params)?;
     let mut link = Link::open(&args.link).await?;
+    // Commands only from the bridge: its address (udpout), or the first that speaks (udpin).
+    link.only_from(
+        link.fixed_peer()
+            .map_or(OnlyFrom::FirstHeard, OnlyFrom::Addr),
+    );
     println!(
         "rov-sitl ready link={} local={} pid={}",
         args.link,

@@ -73,6 +73,10 @@ pub struct FrameDecoder {
     pub bytes_dropped: u64,
     /// Frames with a valid CRC whose payload did not parse.
     pub parse_errors: u64,
+    /// MAVLink 2 frames with an incompatibility flag other than "signed" (0x01): only
+    /// standard frames are taken, so rust-mavlink's 32-bit system id extension (0x02), which
+    /// a standard station would read as another, truncated system id, is dropped here.
+    pub unknown_flags: u64,
 }
 
 impl FrameDecoder {
@@ -86,6 +90,10 @@ impl FrameDecoder {
             match reader.read_any_raw_message::<MavMessage>() {
                 Ok(raw) => {
                     let frame = raw_frame(&raw).to_vec();
+                    if !is_standard(&raw) {
+                        self.unknown_flags += 1;
+                        continue;
+                    }
                     consumed += frame.len();
                     match decode_raw(&raw, frame) {
                         Some(d) => out.push(d),
@@ -98,6 +106,93 @@ impl FrameDecoder {
         }
         self.bytes_dropped += (bytes.len().saturating_sub(consumed)) as u64;
         out
+    }
+}
+
+impl FrameDecoder {
+    /// Every valid frame of one datagram, which must hold whole frames back to back (as every
+    /// MAVLink sender writes them). Unlike [`FrameDecoder::decode_all`], which resynchronises
+    /// at every start byte (right for a byte stream, and a tlog), it stops at the first byte
+    /// that does not start a frame, the first truncated frame and the first bad CRC, and drops
+    /// (and counts) the rest: a datagram costs at most one pass over its bytes, however it was
+    /// made. Frames with unknown incompatibility flags are dropped and counted; one with the
+    /// 32-bit system id flag (0x02) is skipped by its length, any other ends the datagram.
+    pub fn decode_datagram(&mut self, bytes: &[u8]) -> Vec<Decoded> {
+        let mut out = Vec::new();
+        let mut at = 0;
+        while at < bytes.len() {
+            let Some((raw, len)) = frame_at(&bytes[at..]) else {
+                break;
+            };
+            let frame = bytes[at..at + len].to_vec();
+            at += len;
+            match raw {
+                Some(raw) if !is_standard(&raw) => self.unknown_flags += 1,
+                Some(raw) => match decode_raw(&raw, frame) {
+                    Some(d) => out.push(d),
+                    None => self.parse_errors += 1,
+                },
+                None => self.unknown_flags += 1,
+            }
+        }
+        // What was not a frame, and frames with unknown flags.
+        let taken: usize = out.iter().map(|d| d.inbound.frame.len()).sum();
+        self.bytes_dropped += (bytes.len() - taken) as u64;
+        out
+    }
+}
+
+/// The frame at the start of `bytes` and its length: `Some((None, len))` for a frame with the
+/// 32-bit system id flag (not checked further), `None` when `bytes` does not start with a
+/// whole frame with a valid CRC.
+fn frame_at(bytes: &[u8]) -> Option<(Option<MAVLinkMessageRaw>, usize)> {
+    use mavlink::consts::{self, v1, v2};
+    use mavlink::{MAVLinkV1MessageRaw, MAV_STX, MAV_STX_V2};
+    let (&stx, rest) = bytes.split_first()?;
+    let payload = usize::from(*rest.first()?);
+    match stx {
+        MAV_STX => {
+            let len = 1 + v1::HEADER_SIZE + payload + consts::CHECKSUM_SIZE;
+            let mut buf = [0u8; v1::FRAME_SIZE];
+            buf[..len].copy_from_slice(bytes.get(..len)?);
+            let raw = MAVLinkV1MessageRaw::from_bytes_unparsed(buf);
+            raw.has_valid_crc::<MavMessage>()
+                .then_some((Some(MAVLinkMessageRaw::V1(raw)), len))
+        }
+        MAV_STX_V2 => {
+            let incompat = *rest.get(1)?;
+            let signature = if incompat & v2::IFLAG_SIGNED != 0 {
+                v2::SIGNATURE_SIZE
+            } else {
+                0
+            };
+            let len = 1 + v2::MIN_HEADER_SIZE + payload + consts::CHECKSUM_SIZE + signature;
+            match incompat & !v2::IFLAG_SIGNED {
+                0 => {}
+                v2::IFLAG_SYSID32 => {
+                    let len = len + v2::SYSID32_EXTRA_HEADER_SIZE;
+                    return (len <= bytes.len()).then_some((None, len));
+                }
+                _ => return None,
+            }
+            let mut buf = [0u8; consts::MAX_FRAME_SIZE];
+            buf[..len].copy_from_slice(bytes.get(..len)?);
+            let raw = MAVLinkV2MessageRaw::from_bytes_unparsed(buf);
+            raw.has_valid_crc::<MavMessage>()
+                .then_some((Some(MAVLinkMessageRaw::V2(raw)), len))
+        }
+        _ => None,
+    }
+}
+
+/// Whether a frame uses only standard MAVLink flags (MAVLink 1, or MAVLink 2 with no
+/// incompatibility flag but "signed").
+pub(crate) fn is_standard(raw: &MAVLinkMessageRaw) -> bool {
+    match raw {
+        MAVLinkMessageRaw::V1(_) => true,
+        MAVLinkMessageRaw::V2(m) => {
+            m.incompatibility_flags() & !mavlink::consts::v2::IFLAG_SIGNED == 0
+        }
     }
 }
 
@@ -151,6 +246,34 @@ mod tests {
         assert!(matches!(got[1].inbound.message, MavMessage::STATUSTEXT(_)));
         assert_eq!(got[1].inbound.header.sequence, 1);
         assert_eq!(dec.bytes_dropped, 7);
+    }
+
+    #[test]
+    fn a_datagram_ends_at_its_first_garbage_and_costs_one_pass() {
+        let mut enc = Encoder::new(1, 1);
+        let hb = enc.encode(&MavMessage::HEARTBEAT(HEARTBEAT_DATA::default()));
+        let st = enc.encode(&MavMessage::STATUSTEXT(STATUSTEXT_DATA::default()));
+        let mut dec = FrameDecoder::default();
+        assert_eq!(
+            dec.decode_datagram(&[hb.clone(), st.clone()].concat())
+                .len(),
+            2
+        );
+        assert_eq!(dec.bytes_dropped, 0);
+        // Garbage between them: the first frame is kept, the rest of the datagram dropped.
+        let got = dec.decode_datagram(&[hb.clone(), vec![0xFE, 5, 0], st.clone()].concat());
+        assert_eq!(got.len(), 1);
+        assert_eq!(dec.bytes_dropped, (3 + st.len()) as u64);
+        // 64 KB of start bytes: nothing, all dropped.
+        let mut dec = FrameDecoder::default();
+        assert!(dec.decode_datagram(&[0xFE; 65536]).is_empty());
+        assert_eq!(dec.bytes_dropped, 65536);
+        // A 32-bit system id frame is skipped by its length and counted.
+        let mut sysid32 = hb.clone();
+        sysid32[2] = mavlink::consts::v2::IFLAG_SYSID32;
+        sysid32.splice(6..6, [0, 0, 0]);
+        let got = FrameDecoder::default().decode_datagram(&[sysid32, st].concat());
+        assert_eq!(got.len(), 1);
     }
 
     #[test]

@@ -1,12 +1,14 @@
 //! I/O: MAVLink links over UDP or serial, with rust-mavlink's address grammar.
 //!
-//! `udpin:HOST:PORT` listens and answers whoever spoke last (every peer heard recently),
+//! `udpin:HOST:PORT` listens and answers the peers heard recently: a peer whose heartbeat
+//! passed the security layer is kept, the others share a small pool ([`peers`]),
 //! `udpout:HOST:PORT` sends to a fixed peer, `serial:PORT:BAUD` opens a serial device. Framing
 //! and CRC checks are rust-mavlink's. A link may carry a [`Security`] layer ([`Link::secure`]):
 //! MAVLink 2 signing and a ground-station allow-list, applied here so that the vehicle only
 //! ever sees admitted messages and every frame sent is signed (see [`security`]).
 
 mod codec;
+pub mod peers;
 pub mod security;
 mod serial;
 pub mod tlog;
@@ -14,6 +16,7 @@ mod udp;
 
 pub use codec::{Decoded, Encoder, FrameDecoder};
 pub use security::{AllowList, Security, SecurityConfig, SecurityCounters, SigningKey};
+pub use udp::{OnlyFrom, MAX_DATAGRAM};
 
 use mavlink::dialects::common::MavMessage;
 use mavlink::MavHeader;
@@ -153,6 +156,13 @@ pub struct LinkStats {
     pub bytes_dropped: AtomicU64,
     /// Frames whose CRC was valid but whose payload did not parse.
     pub parse_errors: AtomicU64,
+    /// Frames dropped for an incompatibility flag other than "signed" ([`FrameDecoder`]).
+    pub unknown_flags: AtomicU64,
+    /// Datagrams dropped unread for being larger than [`MAX_DATAGRAM`].
+    pub oversize_dropped: AtomicU64,
+    /// Datagrams dropped unread because they came from an address the link does not take
+    /// ([`Link::only_from`]).
+    pub foreign_dropped: AtomicU64,
     /// Sends that failed (peer unknown, buffer full, device error).
     pub send_errors: AtomicU64,
 }
@@ -251,7 +261,12 @@ impl LinkRx {
             };
             self.since_yield += 1;
             match self.security.as_ref().map(|s| s.admit(&m)) {
-                None | Some(security::Verdict::Admit) => return Ok(m),
+                None | Some(security::Verdict::Admit) => {
+                    if let (MavMessage::HEARTBEAT(_), RxKind::Udp(u)) = (&m.message, &self.inner) {
+                        u.prove_last();
+                    }
+                    return Ok(m);
+                }
                 Some(_) => continue,
             }
         }
@@ -304,6 +319,22 @@ impl Link {
     pub fn secure(&mut self, security: Arc<Security>) {
         self.tx.security = Some(security.clone());
         self.rx.security = Some(security);
+    }
+
+    /// From now on takes datagrams only from `only` (a UDP link; a serial link has one peer
+    /// already). For the plant link: nobody but the vehicle may speak for it.
+    pub fn only_from(&mut self, only: OnlyFrom) {
+        if let RxKind::Udp(u) = &mut self.rx.inner {
+            u.only_from = only;
+        }
+    }
+
+    /// The fixed peer of a `udpout` link, if it is one.
+    pub fn fixed_peer(&self) -> Option<SocketAddr> {
+        match &self.tx.inner {
+            TxKind::Udp(u) => u.fixed(),
+            TxKind::Serial(_) => None,
+        }
     }
 
     /// The security layer, if any (for its counters).

@@ -1,6 +1,6 @@
 //! Serial transport (tokio-serial): a byte stream decoded by rust-mavlink's incremental reader.
 
-use super::codec::{decode_raw, raw_frame};
+use super::codec::{decode_raw, is_standard, raw_frame};
 use super::{Inbound, Link, LinkError, LinkRx, LinkStats, LinkTx, RxKind, TxKind};
 use mavlink::dialects::common::MavMessage;
 use mavlink::error::MessageReadError;
@@ -38,6 +38,7 @@ impl SerialRx {
     pub(crate) async fn recv(&mut self) -> Result<Inbound, LinkError> {
         loop {
             match self.reader.read_any_raw_message::<MavMessage>().await {
+                Ok(raw) if !is_standard(&raw) => LinkStats::add(&self.stats.unknown_flags, 1),
                 Ok(raw) => {
                     let frame = raw_frame(&raw).to_vec();
                     match decode_raw(&raw, frame) {

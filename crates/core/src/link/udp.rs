@@ -1,16 +1,32 @@
-//! UDP transport: one socket, datagrams decoded with [`FrameDecoder`](super::FrameDecoder).
+//! UDP transport: one socket, datagrams decoded with [`FrameDecoder`](super::FrameDecoder),
+//! answering the peers of [`Peers`] (proven stations kept, unproven senders in a small pool).
 
+use super::peers::Peers;
 use super::{FrameDecoder, Inbound, Link, LinkError, LinkRx, LinkStats, LinkTx, RxKind, TxKind};
 use std::collections::VecDeque;
 use std::net::SocketAddr;
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use tokio::net::UdpSocket;
 
-/// How long a peer that spoke to a `udpin` link keeps getting our traffic after it went quiet.
-const PEER_TTL: Duration = Duration::from_secs(30);
-/// How many distinct peers a `udpin` link answers at once.
-const MAX_PEERS: usize = 8;
+/// The largest datagram taken (bytes): 14 MAVLink 2 frames of the largest size. A larger one is
+/// dropped unread and counted ([`LinkStats::oversize_dropped`]).
+pub const MAX_DATAGRAM: usize = 4096;
+
+/// After this many datagrams, or [`FAIR_BYTES`] bytes, read without a message to deliver, the
+/// receiver lets the caller's other work run once: garbage costs the caller its turn only so
+/// often, however fast it comes.
+const FAIR_DATAGRAMS: u32 = 16;
+/// See [`FAIR_DATAGRAMS`].
+const FAIR_BYTES: usize = 16 * 1024;
+
+/// The peer list, shared by both halves.
+type SharedPeers = Arc<Mutex<Peers>>;
+
+fn lock(peers: &SharedPeers) -> MutexGuard<'_, Peers> {
+    // No code holding this lock can panic; recover anyway.
+    peers.lock().unwrap_or_else(|e| e.into_inner())
+}
 
 /// Sending side: a fixed peer (`udpout`) and/or the peers heard recently (`udpin`).
 pub(crate) struct UdpTx {
@@ -20,10 +36,15 @@ pub(crate) struct UdpTx {
     /// fresh socket whose writability the reactor has not reported yet.
     sender: Option<std::net::UdpSocket>,
     fixed: Option<SocketAddr>,
-    peers: Arc<Mutex<Vec<(SocketAddr, Instant)>>>,
+    peers: SharedPeers,
 }
 
 impl UdpTx {
+    /// The fixed peer (`udpout`), if any.
+    pub(crate) fn fixed(&self) -> Option<SocketAddr> {
+        self.fixed
+    }
+
     /// Sends to every peer; one peer that cannot take it (a full buffer, an ICMP error) does
     /// not keep the others from getting it. The first error is returned.
     pub(crate) fn send(&self, bytes: &[u8]) -> std::io::Result<()> {
@@ -42,14 +63,10 @@ impl UdpTx {
         if let Some(peer) = self.fixed {
             send_to(peer);
         }
-        let peers: Vec<SocketAddr> = {
-            let peers = self.peers.lock().unwrap_or_else(|e| e.into_inner());
-            peers
-                .iter()
-                .map(|(p, _)| *p)
-                .filter(|p| Some(*p) != self.fixed)
-                .collect()
-        };
+        let peers: Vec<SocketAddr> = lock(&self.peers)
+            .all()
+            .filter(|p| Some(*p) != self.fixed)
+            .collect();
         for peer in peers {
             send_to(peer);
         }
@@ -67,9 +84,12 @@ impl UdpTx {
 /// Receiving side: one datagram at a time, frames queued in order.
 pub(crate) struct UdpRx {
     socket: Arc<UdpSocket>,
-    peers: Arc<Mutex<Vec<(SocketAddr, Instant)>>>,
+    peers: SharedPeers,
     decoder: FrameDecoder,
-    queue: VecDeque<Inbound>,
+    /// Frames waiting, with the address their datagram came from.
+    queue: VecDeque<(Inbound, SocketAddr)>,
+    /// Where the datagram of the message returned last came from.
+    last_from: Option<SocketAddr>,
     stats: Arc<LinkStats>,
     name: String,
     buf: Vec<u8>,
@@ -77,13 +97,34 @@ pub(crate) struct UdpRx {
     pub(crate) stamp_arrivals: bool,
     /// When the datagram the queued messages came from arrived (kernel clock), if asked for.
     pub(crate) arrival: Option<SystemTime>,
+    /// Whose datagrams are taken ([`OnlyFrom`]).
+    pub(crate) only_from: OnlyFrom,
+}
+
+/// Whose datagrams a UDP link takes; the others are dropped unread and counted
+/// ([`LinkStats::foreign_dropped`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OnlyFrom {
+    /// Anyone's (a ground-station link).
+    Anyone,
+    /// Only this address's (the configured vehicle, or the bridge of a simulator).
+    Addr(SocketAddr),
+    /// Only the address of the first datagram, from then on (a vehicle whose address is not
+    /// configured: trust on first use).
+    FirstHeard,
 }
 
 impl UdpRx {
     pub(crate) async fn recv(&mut self) -> Result<Inbound, LinkError> {
+        let (mut datagrams, mut bytes) = (0u32, 0usize);
         loop {
-            if let Some(m) = self.queue.pop_front() {
+            if datagrams >= FAIR_DATAGRAMS || bytes >= FAIR_BYTES {
+                (datagrams, bytes) = (0, 0);
+                tokio::task::yield_now().await;
+            }
+            if let Some((m, from)) = self.queue.pop_front() {
                 LinkStats::add(&self.stats.received, 1);
+                self.last_from = Some(from);
                 return Ok(m);
             }
             let (n, from) = match self.socket.recv_from(&mut self.buf).await {
@@ -98,31 +139,43 @@ impl UdpRx {
                     })
                 }
             };
-            self.note_peer(from);
+            datagrams += 1;
+            bytes += n;
+            if n > MAX_DATAGRAM {
+                LinkStats::add(&self.stats.oversize_dropped, 1);
+                continue;
+            }
+            match self.only_from {
+                OnlyFrom::Addr(a) if a != from => {
+                    LinkStats::add(&self.stats.foreign_dropped, 1);
+                    continue;
+                }
+                OnlyFrom::FirstHeard => {
+                    tracing::info!(link = %self.name, %from, "taking datagrams only from here on");
+                    self.only_from = OnlyFrom::Addr(from);
+                }
+                _ => {}
+            }
+            lock(&self.peers).heard(from, Instant::now());
             if self.stamp_arrivals {
                 self.arrival = kernel_arrival(&self.socket);
             }
-            let before = (self.decoder.bytes_dropped, self.decoder.parse_errors);
-            let frames = self.decoder.decode_all(&self.buf[..n]);
-            LinkStats::add(
-                &self.stats.bytes_dropped,
-                self.decoder.bytes_dropped - before.0,
-            );
-            LinkStats::add(
-                &self.stats.parse_errors,
-                self.decoder.parse_errors - before.1,
-            );
-            self.queue.extend(frames.into_iter().map(|d| d.inbound));
+            let d = &self.decoder;
+            let before = (d.bytes_dropped, d.parse_errors, d.unknown_flags);
+            let frames = self.decoder.decode_datagram(&self.buf[..n]);
+            let d = &self.decoder;
+            LinkStats::add(&self.stats.bytes_dropped, d.bytes_dropped - before.0);
+            LinkStats::add(&self.stats.parse_errors, d.parse_errors - before.1);
+            LinkStats::add(&self.stats.unknown_flags, d.unknown_flags - before.2);
+            self.queue
+                .extend(frames.into_iter().map(|d| (d.inbound, from)));
         }
     }
 
-    fn note_peer(&self, from: SocketAddr) {
-        let now = Instant::now();
-        let mut peers = self.peers.lock().expect("peer list lock");
-        peers.retain(|(p, t)| *p != from && now.duration_since(*t) < PEER_TTL);
-        peers.push((from, now));
-        if peers.len() > MAX_PEERS {
-            peers.remove(0);
+    /// The sender of the message returned last proved itself (an admitted heartbeat).
+    pub(crate) fn prove_last(&self) {
+        if let Some(from) = self.last_from {
+            lock(&self.peers).prove(from, Instant::now());
         }
     }
 }
@@ -196,7 +249,7 @@ pub(super) fn from_socket(socket: UdpSocket, fixed: Option<SocketAddr>) -> Link 
     };
     let socket = Arc::new(socket);
     let stats = Arc::new(LinkStats::default());
-    let peers = Arc::new(Mutex::new(Vec::new()));
+    let peers = Arc::new(Mutex::new(Peers::default()));
     let tx = UdpTx {
         socket: socket.clone(),
         sender,
@@ -208,11 +261,14 @@ pub(super) fn from_socket(socket: UdpSocket, fixed: Option<SocketAddr>) -> Link 
         peers,
         decoder: FrameDecoder::default(),
         queue: VecDeque::new(),
+        last_from: None,
         stats: stats.clone(),
         name: format!("udp:{local}"),
-        buf: vec![0u8; 65536],
+        // One byte more than the largest datagram taken: a larger one fills it.
+        buf: vec![0u8; MAX_DATAGRAM + 1],
         stamp_arrivals: false,
         arrival: None,
+        only_from: OnlyFrom::Anyone,
     };
     Link {
         tx: LinkTx::new(TxKind::Udp(Arc::new(tx)), stats.clone()),
