@@ -29,6 +29,8 @@ enum Cmd {
     Plot(rovbridge::commands::plot::PlotArgs),
     /// Export or import ArduPilot-style .parm files (NAME VALUE lines) for a params file.
     Params(rovbridge::commands::params::ParamsArgs),
+    /// Set, show (fingerprint only) or clear the ground-station signing key offline.
+    Signing(rovbridge::commands::signing::SigningArgs),
 }
 
 #[derive(Debug, Args)]
@@ -45,6 +47,16 @@ struct CommonArgs {
     /// signing starts off (a SETUP_SIGNING from the ground station turns it on).
     #[arg(long = "signing-key", value_name = "FILE")]
     signing_key: Option<PathBuf>,
+    /// The kinds of ground-station link on which SETUP_SIGNING is obeyed (comma-separated:
+    /// serial, loopback, network). The key travels in the clear in it, so by default only a
+    /// serial link is trusted with it, as ArduPilot trusts USB; it is never obeyed while armed.
+    #[arg(
+        long = "setup-signing-on",
+        value_name = "KIND,...",
+        value_delimiter = ',',
+        default_value = "serial"
+    )]
+    setup_signing_on: Vec<rovbridge::commands::signing::SetupSigningOn>,
     /// Ground-station system ids allowed to change state (comma-separated); other systems may
     /// only read. Overrides SYSID_MYGCS / SYSID_ENFORCE ([security] in the params file) for this
     /// run. Default: those parameters (any system while SYSID_ENFORCE is 0).
@@ -114,6 +126,7 @@ fn main() -> anyhow::Result<()> {
         Cmd::Certify(a) => rovbridge::commands::certify::run(a),
         Cmd::Plot(a) => rovbridge::commands::plot::run(a),
         Cmd::Params(a) => rovbridge::commands::params::run(a),
+        Cmd::Signing(a) => rovbridge::commands::signing::run(a),
     }
 }
 
@@ -127,7 +140,7 @@ async fn run(a: RunArgs) -> anyhow::Result<()> {
     let vehicle = make_vehicle(params, &a.common)?;
     let services = services(&a.common)?;
     let gcs = Link::open(&a.common.gcs).await?;
-    let gcs = secure_gcs(gcs, &a.common, services.allow_list_of(&vehicle))?;
+    let gcs = secure_gcs(gcs, &a.common, &services, &vehicle)?;
     let mut plant = Link::open(&a.plant).await?;
     plant.only_from(
         a.vehicle
@@ -169,7 +182,7 @@ async fn sim(a: SimArgs) -> anyhow::Result<()> {
         None => (Link::open(&a.common.gcs).await?, None),
     };
     let services = services(&a.common)?;
-    let gcs = secure_gcs(gcs, &a.common, services.allow_list_of(&vehicle))?;
+    let gcs = secure_gcs(gcs, &a.common, &services, &vehicle)?;
     println!("rovbridge ready gcs={} plant={}", gcs.local, plant.local);
     let demo_done = async {
         match demo {
@@ -225,36 +238,26 @@ async fn sim(a: SimArgs) -> anyhow::Result<()> {
     }
 }
 
-/// Puts the signing key, its file and the vehicle's allow-list on the ground-station link (the
-/// key is never logged).
+/// Puts the signing set-up of the command line and the vehicle's allow-list and armed state
+/// on the ground-station link (see [`rovbridge::commands::signing::secure_gcs`]).
 fn secure_gcs(
-    mut gcs: Link,
+    gcs: Link,
     a: &CommonArgs,
-    allowed_gcs: rovbridge::link::AllowList,
+    services: &rovbridge::runner::Services,
+    vehicle: &Vehicle,
 ) -> anyhow::Result<Link> {
-    use rovbridge::link::security::default_key_file;
-    use rovbridge::link::{Security, SecurityConfig, SigningKey};
-    let (key, key_file) = match &a.signing_key {
-        Some(file) => (Some(SigningKey::from_file(file)?), file.clone()),
-        None => {
-            let file = default_key_file(&a.params);
-            (SigningKey::from_file_if_exists(&file)?, file)
-        }
-    };
-    tracing::info!(
-        signing = key.is_some(),
-        key_file = %key_file.display(),
-        allowed_gcs = ?*allowed_gcs.borrow(),
-        "ground-station link security"
-    );
-    let config = SecurityConfig {
-        key,
-        allowed_gcs,
-        key_file: Some(key_file),
-        ..SecurityConfig::default()
-    };
-    gcs.secure(std::sync::Arc::new(Security::new(config)));
-    Ok(gcs)
+    use rovbridge::commands::signing::GcsSecurity;
+    rovbridge::commands::signing::secure_gcs(
+        gcs,
+        GcsSecurity {
+            addr: &a.gcs,
+            params: &a.params,
+            key_file: a.signing_key.as_deref(),
+            setup_signing_on: &a.setup_signing_on,
+            allowed_gcs: services.allow_list_of(vehicle),
+            armed: services.armed_of(vehicle),
+        },
+    )
 }
 
 /// Re-certification and saving bound to the params file, and the tlog if asked for.

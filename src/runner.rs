@@ -5,11 +5,15 @@
 //! What the vehicle asks for that takes longer than a control cycle ([`Request`]: solving a
 //! certificate, writing the parameter file) runs on tokio's blocking pool; its outcome comes back
 //! through a channel as a [`Completion`], so the loop itself never waits on it. The vehicle's
-//! [`Effect`]s are carried out here: the ground-station allow-list is published to the links'
-//! security layers ([`Services::allow_list`]). The ground-station link can be recorded to a tlog
-//! ([`Services::tlog`]).
+//! [`Effect`]s are carried out here: the ground-station allow-list and the armed state are
+//! published to the links' security layers ([`Services::allow_list`], [`Services::armed`]). What
+//! the ground-station link's security layer has to tell (key changes, SETUP_SIGNING refusals)
+//! is said by the vehicle as STATUSTEXT, and its replay state is written back every
+//! [`REPLAY_SAVE_EVERY`] (off the loop) and at shutdown. The ground-station link can be
+//! recorded to a tlog ([`Services::tlog`]).
 
 use crate::certificate::certify;
+use crate::link::security::ArmedState;
 use crate::link::tlog::Tlog;
 use crate::link::{AllowList, Encoder, Link, LinkError};
 use crate::params::Params;
@@ -30,6 +34,9 @@ use tokio::time::{Instant, MissedTickBehavior};
 /// Period of the vehicle's clock tick (streams, failsafes).
 const TICK: Duration = Duration::from_millis(10);
 
+/// How often the signing replay state is written back while it changes.
+pub const REPLAY_SAVE_EVERY: Duration = Duration::from_secs(5);
+
 /// Solves a certificate for candidate parameters (blocking: seconds of SDP solving).
 pub type Certifier = Arc<dyn Fn(&Params) -> Result<Box<dyn TargetGate>, String> + Send + Sync>;
 
@@ -46,6 +53,11 @@ pub struct Services {
     /// The ground-station allow-list in force, for the links' security layers
     /// ([`Services::allow_list_of`]); the runner publishes every [`Effect::AllowList`] here.
     pub allow_list: watch::Sender<Option<BTreeSet<u8>>>,
+    /// Whether the vehicle is armed, for the links' security layers
+    /// ([`SecurityConfig::armed`]); the runner publishes every [`Effect::Armed`] here.
+    ///
+    /// [`SecurityConfig::armed`]: crate::link::SecurityConfig::armed
+    pub armed: watch::Sender<bool>,
 }
 
 impl Default for Services {
@@ -65,6 +77,7 @@ impl Default for Services {
             tlog: None,
             step_log: None,
             allow_list: watch::Sender::new(None),
+            armed: watch::Sender::new(false),
         }
     }
 }
@@ -81,6 +94,7 @@ impl Services {
             tlog: None,
             step_log: None,
             allow_list: watch::Sender::new(None),
+            armed: watch::Sender::new(false),
         }
     }
 
@@ -91,6 +105,15 @@ impl Services {
     pub fn allow_list_of(&self, vehicle: &Vehicle) -> AllowList {
         self.allow_list.send_replace(vehicle.allowed_gcs().cloned());
         self.allow_list.subscribe()
+    }
+
+    /// Publishes whether `vehicle` is armed and returns it for a link's
+    /// [`SecurityConfig::armed`]; it follows the vehicle while the runner runs.
+    ///
+    /// [`SecurityConfig::armed`]: crate::link::SecurityConfig::armed
+    pub fn armed_of(&self, vehicle: &Vehicle) -> ArmedState {
+        self.armed.send_replace(vehicle.is_armed());
+        self.armed.subscribe()
     }
 }
 
@@ -116,6 +139,9 @@ pub async fn run_with(
     services
         .allow_list
         .send_replace(vehicle.allowed_gcs().cloned());
+    services.armed.send_replace(vehicle.is_armed());
+    let security = gcs.security().cloned();
+    let mut replay_saved = Instant::now();
     if let Ok(unix) = SystemTime::now().duration_since(UNIX_EPOCH) {
         vehicle.set_unix_epoch(unix);
     }
@@ -155,7 +181,19 @@ pub async fn run_with(
                 Err(e) => stop_if_fatal(e)?,
             },
             Some(done) = done_rx.recv() => vehicle.complete(done),
-            _ = tick.tick() => vehicle.tick(start.elapsed()),
+            _ = tick.tick() => {
+                vehicle.tick(start.elapsed());
+                if let Some(sec) = security.as_ref().filter(|_| replay_saved.elapsed() >= REPLAY_SAVE_EVERY) {
+                    replay_saved = Instant::now();
+                    let sec = sec.clone();
+                    tokio::task::spawn_blocking(move || save_replay_state(&sec));
+                }
+            }
+        }
+        if let Some(sec) = &security {
+            for notice in sec.take_notices() {
+                vehicle.say(notice.severity, &notice.text);
+            }
         }
         for (dest, msg) in vehicle.drain() {
             match dest {
@@ -187,8 +225,14 @@ pub async fn run_with(
                 Effect::AllowList(ids) => {
                     services.allow_list.send_replace(ids);
                 }
+                Effect::Armed(armed) => {
+                    services.armed.send_replace(armed);
+                }
             }
         }
+    }
+    if let Some(sec) = &security {
+        save_replay_state(sec);
     }
     if let Some(log) = services.tlog {
         if let Err(e) = log.close() {
@@ -292,6 +336,13 @@ pub fn save(path: &Path, params: &Params) -> Result<Vec<String>, String> {
         std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))?;
     }
     Ok(changed.into_iter().map(String::from).collect())
+}
+
+/// Writes the signing replay state back (if it changed); a failure is logged.
+fn save_replay_state(security: &crate::link::Security) {
+    if let Err(e) = security.save_replay_state() {
+        tracing::error!(cause = %e, "signing replay state not saved");
+    }
 }
 
 /// A fatal link error ends the run ([`LinkError::is_fatal`]); a transient one is logged.

@@ -5,69 +5,17 @@
 
 use rovbridge_testkit as common;
 
+use common::signing::*;
 use common::*;
 use mavlink::dialects::common::*;
 use rovbridge::link::{Encoder, Security, SecurityConfig, SigningKey};
 use std::net::UdpSocket as StdUdpSocket;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::process::Command;
 
 const POS_ONLY_WITH_YAW: u16 = 0x09F8;
-const KEY: [u8; 32] = [
-    0xc4, 0x1f, 0x88, 0x2b, 0x6e, 0x93, 0x05, 0xda, 0x47, 0xb2, 0x19, 0x7c, 0xe0, 0x3d, 0x56, 0xa1,
-    0x0b, 0xf8, 0x64, 0x9e, 0x23, 0xc7, 0x5a, 0x81, 0x3f, 0xd4, 0x16, 0x6b, 0xe9, 0x02, 0x75, 0xbc,
-];
-
-fn hex(key: &[u8]) -> String {
-    key.iter().map(|b| format!("{b:02x}")).collect()
-}
-
-/// Writes KEY as hex into a 0600 file.
-fn key_file(name: &str) -> PathBuf {
-    use std::os::unix::fs::PermissionsExt;
-    let path = scratch_dir(name).join("signing.key");
-    std::fs::write(&path, hex(&KEY) + "\n").unwrap();
-    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600)).unwrap();
-    path
-}
-
-/// `rovbridge sim --lockstep` on `params` with `extra`, its stderr logged to `log` (with
-/// RUST_LOG=debug, so the log is as talkative as it gets).
-async fn start_logged(params: &Path, gcs_addr: &str, extra: &[&str], log: &Path) -> Proc {
-    let mut args = sim_args(params, gcs_addr, &["--lockstep"]);
-    args.extend(extra.iter().map(|s| s.to_string()));
-    let mut command = Command::new(rovbridge_bin());
-    command
-        .args(&args)
-        .env("RUST_LOG", "debug")
-        .stderr(std::fs::File::create(log).unwrap());
-    spawn_ready_command(command).await
-}
-
-/// A ground station whose link signs everything it sends with `key` and refuses whatever
-/// arrives unsigned or badly signed.
-async fn signing_gcs(key: [u8; 32]) -> Gcs {
-    let mut gcs = Gcs::bind().await;
-    gcs.link.secure(Arc::new(Security::new(SecurityConfig {
-        key: Some(SigningKey::from_bytes(key)),
-        link_id: 1,
-        ..SecurityConfig::default()
-    })));
-    gcs
-}
-
-fn arm_command(arm: bool) -> MavMessage {
-    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-        command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-        param1: if arm { 1.0 } else { 0.0 },
-        target_system: 1,
-        target_component: 1,
-        ..Default::default()
-    })
-}
-
 fn local_target(xyz: [f32; 3], yaw: f32) -> MavMessage {
     MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
         x: xyz[0],
@@ -91,19 +39,6 @@ async fn assert_still_disarmed_in_manual(refused: &mut Gcs, allowed: &mut Gcs) {
         .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
     assert_eq!(hb.custom_mode, 19, "still MANUAL");
     assert_eq!(armed_over(allowed, 2).await, [false, false]);
-}
-
-/// The next `n` heartbeats; their armed bits.
-async fn armed_over(gcs: &mut Gcs, n: usize) -> Vec<bool> {
-    let mut out = Vec::new();
-    for _ in 0..n {
-        let hb = gcs.wait_heartbeat().await;
-        out.push(
-            hb.base_mode
-                .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
-        );
-    }
-    out
 }
 
 fn assert_key_not_in(log: &Path, key: &[u8]) {
@@ -259,15 +194,15 @@ async fn setup_signing_from_the_gcs_turns_signing_on_and_the_key_is_never_sent()
     let params = scratch_params("setup");
     let log = params.with_file_name("bridge.log");
     let mut gcs = Gcs::bind().await;
-    let sim = start_logged(&params, &gcs.addr(), &[], &log).await;
+    let sim = start_logged(
+        &params,
+        &gcs.addr(),
+        &["--setup-signing-on", "loopback"],
+        &log,
+    )
+    .await;
     gcs.wait_heartbeat().await;
-    let setup = MavMessage::SETUP_SIGNING(SETUP_SIGNING_DATA {
-        initial_timestamp: 0,
-        target_system: 1,
-        target_component: 1,
-        secret_key: KEY,
-    });
-    gcs.send(&setup);
+    gcs.send(&setup_signing(KEY));
     // From now on every frame the bridge sends is signed with KEY, and never carries it.
     let check = Security::new(SecurityConfig {
         key: Some(SigningKey::from_bytes(KEY)),
@@ -312,13 +247,7 @@ async fn setup_signing_from_the_gcs_turns_signing_on_and_the_key_is_never_sent()
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED, "signed arm");
     // An unsigned SETUP_SIGNING cannot take the vehicle over now.
     let mut plain = Encoder::new(255, 190);
-    let takeover = MavMessage::SETUP_SIGNING(SETUP_SIGNING_DATA {
-        initial_timestamp: 0,
-        target_system: 1,
-        target_component: 1,
-        secret_key: [0x11; 32],
-    });
-    gcs.send_raw(&plain.encode(&takeover));
+    gcs.send_raw(&plain.encode(&setup_signing([0x11; 32])));
     let r = gcs
         .command(
             MavCmd::MAV_CMD_DO_SET_MODE,
@@ -348,14 +277,7 @@ async fn allow_list_drops_commands_from_other_systems_while_telemetry_flows() {
     // System 42 (not allowed) on its own socket: its commands are dropped, its reads
     // answered, and it gets the telemetry.
     let mut stranger = Gcs::connect(&bridge, 42).await;
-    stranger.send(&MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-        command: MavCmd::MAV_CMD_DO_SET_MODE,
-        param1: 1.0,
-        param2: 4.0,
-        target_system: 1,
-        target_component: 1,
-        ..Default::default()
-    }));
+    stranger.send(&guided_command());
     stranger.send(&arm_command(true));
     stranger.send(&MavMessage::TIMESYNC(TIMESYNC_DATA {
         tc1: 0,
@@ -456,7 +378,13 @@ async fn a_key_set_by_setup_signing_survives_a_restart() {
     let params = scratch_params("signing-restart");
     let key_file = params.with_file_name("bluerov2.signing.key");
     let log = params.with_file_name("bridge.log");
-    let sim = start_logged(&params, "udpin:127.0.0.1:0", &[], &log).await;
+    let sim = start_logged(
+        &params,
+        "udpin:127.0.0.1:0",
+        &["--setup-signing-on", "loopback"],
+        &log,
+    )
+    .await;
     assert!(!key_file.exists());
     let out = signing_restart_script("setup", &ready_field(&sim.ready, "gcs")).await;
     assert!(out.contains("signed command accepted"), "{out}");
@@ -505,14 +433,7 @@ async fn sysid_enforce_set_by_param_set_ignores_another_station_while_telemetry_
     assert_eq!(a.param_set("SYSID_ENFORCE", 2.0).await, 1.0);
 
     // B's GUIDED, arm and attempt to lift enforcement are ignored: no ACK, no change.
-    b.send(&MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-        command: MavCmd::MAV_CMD_DO_SET_MODE,
-        param1: 1.0,
-        param2: 4.0,
-        target_system: 1,
-        target_component: 1,
-        ..Default::default()
-    }));
+    b.send(&guided_command());
     b.send(&arm_command(true));
     b.send(&MavMessage::PARAM_SET(PARAM_SET_DATA {
         param_value: 0.0,

@@ -3,3 +3,4 @@
 pub mod certify;
 pub mod params;
 pub mod plot;
+pub mod signing;

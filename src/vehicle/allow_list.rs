@@ -1,6 +1,6 @@
 //! The ground-station allow-list in force (SYSID_MYGCS / SYSID_ENFORCE, or `--allow-gcs`): the
-//! vehicle decides it and says when it changes; publishing it to the links' security layers is
-//! the runner's [`Effect`].
+//! vehicle decides it and says when it changes; publishing it (and the armed state) to the
+//! links' security layers is the runner's [`Effect`].
 
 use super::Vehicle;
 use mavlink::dialects::common::MavSeverity;
@@ -14,6 +14,11 @@ pub enum Effect {
     ///
     /// [`SecurityConfig::allowed_gcs`]: crate::link::SecurityConfig::allowed_gcs
     AllowList(Option<BTreeSet<u8>>),
+    /// The vehicle is now armed (true) or disarmed, for [`SecurityConfig::armed`] (SETUP_SIGNING
+    /// is refused while armed).
+    ///
+    /// [`SecurityConfig::armed`]: crate::link::SecurityConfig::armed
+    Armed(bool),
 }
 
 /// The allow-list in force and the fixed one that overrides the parameters.
@@ -52,7 +57,8 @@ impl Vehicle {
         self.allow_list.in_force()
     }
 
-    /// Takes the effects for the runner (allow-lists to publish), oldest first.
+    /// Takes the effects for the runner (allow-lists and the armed state to publish), oldest
+    /// first.
     pub fn take_effects(&mut self) -> Vec<Effect> {
         std::mem::take(&mut self.effects)
     }

@@ -3,7 +3,7 @@
 
 use super::mission::Progress;
 use super::target::{hold_at, surface_at};
-use super::Vehicle;
+use super::{Effect, Vehicle};
 use mavlink::dialects::common::{MavModeFlag, MavResult, MavSeverity};
 
 /// ArduSub flight modes (the numbers QGroundControl and pymavlink's mode mapping expect).
@@ -182,6 +182,7 @@ impl Vehicle {
         if !arm {
             if self.armed {
                 self.armed = false;
+                self.effects.push(Effect::Armed(false));
                 self.say(MavSeverity::MAV_SEVERITY_INFO, "Disarmed");
             }
             return Ok(());
@@ -195,6 +196,7 @@ impl Vehicle {
             return Err((MavResult::MAV_RESULT_FAILED, r));
         };
         self.armed = true;
+        self.effects.push(Effect::Armed(true));
         self.say(MavSeverity::MAV_SEVERITY_INFO, "Armed");
         if self.mode.is_position_controlled() {
             // Hold where we are (or keep the mode's target) through the acceptance point.

@@ -5,12 +5,14 @@
 //! - [`lockstep`]: the real simulator and the real vehicle endpoint in one process;
 //! - [`flood`]: the ground-station flood of the flood test and benchmark;
 //! - [`harness`]: the byte-level vehicle rig of the property tests and the fuzzer;
-//! - [`python`]: the project-local Python environment made by `scripts/test`.
+//! - [`python`]: the project-local Python environment made by `scripts/test`;
+//! - [`signing`]: the key, key files and signing ground station of the signing tests.
 
 pub mod flood;
 pub mod harness;
 pub mod lockstep;
 mod python;
+pub mod signing;
 
 pub use python::{python, python_with};
 

@@ -92,8 +92,9 @@ impl Rig {
     /// The allow-list published by now: the latest [`Effect::AllowList`], as the runner does.
     fn published_allow_list(&mut self) -> Option<BTreeSet<u8>> {
         for effect in self.v.take_effects() {
-            let Effect::AllowList(ids) = effect;
-            self.allow_list = ids;
+            if let Effect::AllowList(ids) = effect {
+                self.allow_list = ids;
+            }
         }
         self.allow_list.clone()
     }

@@ -1,6 +1,7 @@
 //! MAVLink 2 signing keys: the 32-byte secret (redacted in `Debug`, zeroed when dropped), how
-//! it is read from and written to a key file (raw bytes or hex, mode 0600, atomically), and
-//! where a bridge keeps it by default.
+//! it is read from and written to a key file (raw bytes or hex, mode 0600, atomically; a file
+//! others may read is refused), derived from a passphrase (MAVProxy's SHA-256), named by a
+//! fingerprint, and where a bridge keeps it by default.
 
 use mavlink::{SigningConfig, SigningData};
 use std::fmt;
@@ -54,6 +55,15 @@ pub enum KeyFormatError {
     /// The all-zero key means "signing off" in SETUP_SIGNING and cannot be a key.
     #[error("the all-zero key turns signing off and cannot be used as a key")]
     Zero,
+    /// 32 printable characters: a passphrase, not key bytes.
+    #[error(
+        "32 printable characters look like a passphrase, not key bytes: derive the key with \
+         `rovbridge signing set --passphrase` (SHA-256, as MAVProxy does)"
+    )]
+    Passphrase,
+    /// The key file may be read by group or others (its mode).
+    #[error("mode {0:o}: readable by group or others, refused (chmod 600 it)")]
+    Readable(u32),
 }
 
 /// A key file that could not be used.
@@ -84,10 +94,14 @@ impl SigningKey {
     }
 
     /// Parses key material: exactly 32 raw bytes, or 64 hex digits (surrounding whitespace
-    /// ignored). The all-zero key is refused.
+    /// ignored). The all-zero key is refused, and so are 32 printable characters: that is a
+    /// passphrase, whose key is [`SigningKey::from_passphrase`].
     pub fn parse(contents: &[u8]) -> Result<Self, KeyFormatError> {
         let mut key = [0u8; KEY_LEN];
         if contents.len() == KEY_LEN {
+            if contents.iter().all(|b| b.is_ascii_graphic() || *b == b' ') {
+                return Err(KeyFormatError::Passphrase);
+            }
             key.copy_from_slice(contents);
         } else {
             let text = contents.trim_ascii();
@@ -118,69 +132,63 @@ impl SigningKey {
         }
     }
 
-    /// Writes the key as 64 hex digits into `path`, atomically: a temporary file beside it,
-    /// created with mode 0600 and synced, is renamed over it.
+    /// Writes the key as 64 hex digits into `path`, atomically (see [`write_private`]).
     pub fn save(&self, path: &Path) -> std::io::Result<()> {
-        use std::io::Write;
-        let dir = path
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        let name = path.file_name().ok_or_else(|| {
-            std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file name")
-        })?;
-        let tmp = dir.join(format!(
-            ".{}.tmp{}",
-            name.to_string_lossy(),
-            std::process::id()
-        ));
-        let _ = std::fs::remove_file(&tmp); // left over by a write that died
-        let mut options = std::fs::OpenOptions::new();
-        options.write(true).create_new(true);
-        #[cfg(unix)]
-        {
-            use std::os::unix::fs::OpenOptionsExt;
-            options.mode(0o600);
-        }
-        let mut file = options.open(&tmp)?;
         let mut text = [b'\n'; 2 * KEY_LEN + 1];
         for (pair, b) in text.chunks_exact_mut(2).zip(self.0.iter()) {
             pair[0] = HEX[usize::from(b >> 4)];
             pair[1] = HEX[usize::from(b & 0xF)];
         }
-        let written = file.write_all(&text).and_then(|()| file.sync_all());
+        let written = write_private(path, &text);
         zero(&mut text);
-        if let Err(e) = written.and_then(|()| std::fs::rename(&tmp, path)) {
-            let _ = std::fs::remove_file(&tmp);
-            return Err(e);
-        }
-        // The rename itself survives a power cut only once the directory is synced.
-        if let Ok(d) = std::fs::File::open(dir) {
-            let _ = d.sync_all();
-        }
-        Ok(())
+        written
     }
 
-    /// Reads a key file (see [`SigningKey::parse`]). Warns, without the key, when the file can
-    /// be read by group or others.
+    /// The key MAVProxy's `signing setup PASSPHRASE` derives: the SHA-256 of the passphrase's
+    /// UTF-8 bytes (MAVProxy's `mavproxy_link.py`, `passphrase_to_key`).
+    pub fn from_passphrase(passphrase: &str) -> Result<Self, KeyFormatError> {
+        use sha2::Digest;
+        let digest = sha2::Sha256::digest(passphrase.as_bytes());
+        let mut key = [0u8; KEY_LEN];
+        key.copy_from_slice(&digest);
+        let key = Self(key);
+        if key.is_zero() {
+            return Err(KeyFormatError::Zero);
+        }
+        Ok(key)
+    }
+
+    /// A fingerprint that names the key without revealing it: the first 8 bytes of the SHA-256
+    /// of the key, in hex.
+    pub fn fingerprint(&self) -> String {
+        use sha2::Digest;
+        let digest = sha2::Sha256::digest(self.0);
+        digest[..8]
+            .iter()
+            .flat_map(|b| [HEX[usize::from(b >> 4)], HEX[usize::from(b & 0xF)]])
+            .map(char::from)
+            .collect()
+    }
+
+    /// Reads a key file (see [`SigningKey::parse`]). A file that group or others may read is
+    /// refused, as ssh refuses such a private key: the key may already be known.
     pub fn from_file(path: &Path) -> Result<Self, KeyError> {
         let io = |source| KeyError::Io {
             path: path.to_path_buf(),
             source,
         };
-        let mut contents = std::fs::read(path).map_err(io)?;
         #[cfg(unix)]
         {
             use std::os::unix::fs::PermissionsExt;
-            if let Ok(meta) = std::fs::metadata(path) {
-                if meta.permissions().mode() & 0o077 != 0 {
-                    tracing::warn!(
-                        file = %path.display(),
-                        "signing key file is readable by group or others (chmod 600 it)"
-                    );
-                }
+            let mode = std::fs::metadata(path).map_err(io)?.permissions().mode();
+            if mode & 0o077 != 0 {
+                return Err(KeyError::Format {
+                    path: path.to_path_buf(),
+                    source: KeyFormatError::Readable(mode & 0o777),
+                });
             }
         }
+        let mut contents = std::fs::read(path).map_err(io)?;
         let key = Self::parse(&contents);
         contents.iter_mut().for_each(|b| *b = 0);
         key.map_err(|source| KeyError::Format {
@@ -204,6 +212,46 @@ impl SigningKey {
     pub fn signing_data(&self, link_id: u8) -> SigningData {
         SigningData::from_config(SigningConfig::new(self.0, link_id, true, false))
     }
+}
+
+/// Writes `bytes` into `path` atomically and privately: a temporary file beside it, created
+/// with mode 0600 and synced, is renamed over it and the directory synced; on any error the
+/// temporary file is removed.
+pub(super) fn write_private(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::Write;
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .ok_or_else(|| std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file name"))?;
+    let tmp = dir.join(format!(
+        ".{}.tmp{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let _ = std::fs::remove_file(&tmp); // left over by a write that died
+    let mut options = std::fs::OpenOptions::new();
+    options.write(true).create_new(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        options.mode(0o600);
+    }
+    let written = options.open(&tmp).and_then(|mut file| {
+        file.write_all(bytes)?;
+        file.sync_all()
+    });
+    if let Err(e) = written.and_then(|()| std::fs::rename(&tmp, path)) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
+    }
+    // The rename itself survives a power cut only once the directory is synced.
+    if let Ok(d) = std::fs::File::open(dir) {
+        let _ = d.sync_all();
+    }
+    Ok(())
 }
 
 fn hex_digit(c: u8) -> Option<u8> {

@@ -7,9 +7,9 @@
 //!
 //! - **Read-only** ([`Class::ReadOnly`]): PARAM_REQUEST_READ, PARAM_REQUEST_LIST,
 //!   MISSION_REQUEST_LIST, MISSION_REQUEST, MISSION_REQUEST_INT, RADIO_STATUS and a TIMESYNC
-//!   *request* (`tc1 == 0`). They only make the vehicle answer, so they pass unsigned and from
-//!   any system id: a ground station that is not (yet) signing can still read, and telemetry
-//!   still flows to systems outside the allow-list.
+//!   *request* (`tc1 == 0`). They only make the vehicle answer, so they pass from any system
+//!   id: telemetry and reads still flow to systems outside the allow-list. With signing off
+//!   they pass unsigned.
 //! - **State-changing** ([`Class::Changing`]): everything else, deny-by-default. That covers
 //!   COMMAND_LONG/COMMAND_INT (all commands, even the ones that only request a message: one
 //!   rule for one message type), SET_POSITION_TARGET_*, SET_MODE, PARAM_SET, MISSION_* uploads
@@ -18,13 +18,19 @@
 //!   ground station's heartbeat keeps the GCS failsafe quiet, so a spoofed one must not count.
 //!
 //! With signing on (a key from a file, or from SETUP_SIGNING):
-//! - a state-changing message must carry a valid signature, or it is refused and counted
-//!   ([`SecurityCounters::unsigned_refused`]);
+//! - every message but RADIO_STATUS must carry a valid signature, or it is refused and counted
+//!   ([`SecurityCounters::unsigned_refused`]): state-changing ones so that nobody without the
+//!   key changes anything, read-only ones so that an unsigned 14-byte PARAM_REQUEST_LIST does
+//!   not bring kilobytes of answers to every peer (an amplifier), as ArduPilot refuses unsigned
+//!   packets on a signing link;
 //! - any signed frame whose signature does not match the key is refused
 //!   ([`SecurityCounters::bad_signature`]), whatever its class;
 //! - a validly signed frame whose timestamp is not newer than the last one seen on its stream
 //!   `(link id, system id, component id)`, or that opens a new stream more than a minute behind
-//!   our clock, is a replay and is refused ([`SecurityCounters::replayed`]);
+//!   our clock, is a replay and is refused ([`SecurityCounters::replayed`]). With a key file
+//!   the streams and our clock are kept beside it ([`replay_file`]) and restored at start, so
+//!   a frame captured before a restart is a replay after it too; outgoing timestamps never go
+//!   back, not even across a restart with the system clock set back;
 //! - every frame sent on the link is signed ([`Security::outgoing`]); a frame that cannot be
 //!   signed (not exactly one MAVLink 2 frame) is dropped rather than sent unsigned.
 //!
@@ -33,44 +39,52 @@
 //! is read at every message, so whoever publishes it (the vehicle, from SYSID_MYGCS and
 //! SYSID_ENFORCE) changes it on the running link.
 //!
-//! SETUP_SIGNING (addressed to our system id) is consumed here and never reaches the vehicle.
-//! While signing is off it is accepted from an allowed ground station and turns signing on (as
-//! ArduPilot does); while signing is on only a validly signed one changes the key, and an
-//! all-zero key turns signing off. With a key file ([`SecurityConfig::key_file`]) the new key is
+//! SETUP_SIGNING (addressed to our system id) is consumed here and never reaches the vehicle
+//! (see `setup.rs`). It is obeyed only on a link trusted for it
+//! ([`SecurityConfig::accept_setup_signing`]: by default none; the bridge trusts a serial link,
+//! as ArduPilot trusts its USB port), only while the vehicle is disarmed ([`ArmedState`], as
+//! ArduPilot), only from an allowed ground station, and while signing is on only when validly
+//! signed; an all-zero key turns signing off. Every key change, and (at most once a second) a
+//! refusal with its reason, becomes a [`Notice`] for the ground stations
+//! ([`Security::take_notices`]). With a key file ([`SecurityConfig::key_file`]) the new key is
 //! written there (atomically, mode 0600) and an all-zero key removes the file, so a restarted
 //! bridge comes back signing with the key it was last given, as ArduPilot does; without one the
 //! key lives in memory only.
 //!
-//! Refusals are silent on the wire (no COMMAND_ACK: an answer to every spoofed packet would be
-//! an amplifier) and logged at most once a second. The key is never logged, printed by `Debug`
+//! A station's PARAM_REQUEST_LIST or MISSION_REQUEST_LIST repeated within a second is refused
+//! ([`SecurityCounters::rate_limited`]; a few a second of all stations together): their
+//! answers are many times their size (see `answers.rs`).
+//!
+//! Other refusals are silent on the wire (no COMMAND_ACK: an answer to every spoofed packet
+//! would be an amplifier) and logged at most once a second. The key is never logged, printed by `Debug`
 //! or sent anywhere.
 
+mod answers;
 mod key;
+mod replay;
+mod setup;
 
 pub use key::{default_key_file, KeyError, KeyFormatError, SigningKey, KEY_LEN};
+pub use replay::replay_file;
+pub use setup::{ArmedState, Notice};
+
+use answers::ListLimiter;
+use replay::Replay;
 
 use super::Inbound;
 use mavlink::consts::{self, v2};
-use mavlink::dialects::common::{MavMessage, SETUP_SIGNING_DATA};
+use mavlink::dialects::common::MavMessage;
 use mavlink::{MAVLinkV2MessageRaw, Message as _};
 use std::borrow::Cow;
-use std::collections::{BTreeSet, HashMap};
+use std::collections::BTreeSet;
 use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Mutex;
-use std::time::{Duration, Instant, SystemTime};
+use std::time::{Duration, Instant};
 use tokio::sync::watch;
-
-/// A new stream whose first timestamp is this far behind our clock is a replay (10 us units:
-/// one minute, as the MAVLink signing spec says).
-const NEW_STREAM_WINDOW: u64 = 60 * 100_000;
 
 /// At most one refusal line in the log per this period (the counters count them all).
 const LOG_EVERY: Duration = Duration::from_secs(1);
-
-/// At most this many signed streams are remembered; past it the oldest is forgotten (only
-/// validly signed frames create streams, so only key holders can fill it).
-const MAX_STREAMS: usize = 4096;
 
 /// The ground-station system ids a link lets change state (`None`: any), as published by
 /// whoever decides them (the vehicle, from SYSID_MYGCS and SYSID_ENFORCE or `--allow-gcs`).
@@ -89,8 +103,11 @@ pub struct SecurityConfig {
     pub key: Option<SigningKey>,
     /// Ground-station system ids allowed to change state, read at every message.
     pub allowed_gcs: AllowList,
-    /// Whether SETUP_SIGNING is obeyed at all.
+    /// Whether SETUP_SIGNING is obeyed at all on this link (a link trusted for it).
     pub accept_setup_signing: bool,
+    /// Whether the vehicle is armed, as the vehicle publishes it: SETUP_SIGNING is refused
+    /// while it is.
+    pub armed: ArmedState,
     /// Our system id: SETUP_SIGNING must be addressed to it.
     pub system_id: u8,
     /// The link id written into our signatures.
@@ -98,18 +115,24 @@ pub struct SecurityConfig {
     /// Where a key from SETUP_SIGNING is kept (see [`SigningKey::save`]); an all-zero key
     /// removes the file. `None`: the key lives in memory only.
     pub key_file: Option<PathBuf>,
+    /// Where the replay state (streams, our clock) is kept ([`replay_file`] of the key file);
+    /// `None`: in memory only.
+    pub replay_file: Option<PathBuf>,
 }
 
 impl Default for SecurityConfig {
-    /// Signing off, no allow-list, SETUP_SIGNING obeyed, system 1, link 0, no key file.
+    /// Signing off, no allow-list, SETUP_SIGNING refused (no link is trusted for it unless
+    /// said), disarmed, system 1, link 0, no key or replay file.
     fn default() -> Self {
         Self {
             key: None,
             allowed_gcs: fixed_allow_list(None),
-            accept_setup_signing: true,
+            accept_setup_signing: false,
+            armed: watch::channel(false).1,
             system_id: 1,
             link_id: 0,
             key_file: None,
+            replay_file: None,
         }
     }
 }
@@ -153,7 +176,11 @@ pub enum Refusal {
     /// A state-changing message from a system id outside the allow-list.
     #[error("system id not in the allow-list")]
     NotAllowed,
-    /// A SETUP_SIGNING that was not obeyed (not for us, refused by config, zero key while off).
+    /// A list request (PARAM_REQUEST_LIST, MISSION_REQUEST_LIST) repeated too soon.
+    #[error("list request repeated too soon")]
+    RateLimited,
+    /// A SETUP_SIGNING that was not obeyed (not for us, not on this link, armed, zero key
+    /// while off).
     #[error("SETUP_SIGNING not obeyed")]
     SetupSigning,
 }
@@ -174,6 +201,8 @@ pub enum Verdict {
 pub struct SecurityCounters {
     /// Messages delivered to the vehicle.
     pub admitted: u64,
+    /// Messages the vehicle never sees that the layer handled itself (obeyed SETUP_SIGNING).
+    pub consumed: u64,
     /// Of those, messages with a verified signature.
     pub admitted_signed: u64,
     /// State-changing messages refused for lack of a signature.
@@ -184,6 +213,8 @@ pub struct SecurityCounters {
     pub replayed: u64,
     /// State-changing messages refused because the sender is not in the allow-list.
     pub not_allowed: u64,
+    /// List requests refused by the rate limit.
+    pub rate_limited: u64,
     /// SETUP_SIGNING messages obeyed.
     pub setup_signing_accepted: u64,
     /// SETUP_SIGNING messages not obeyed (other than for a missing or bad signature).
@@ -201,30 +232,34 @@ impl SecurityCounters {
             + self.bad_signature
             + self.replayed
             + self.not_allowed
+            + self.rate_limited
             + self.setup_signing_refused
     }
 }
 
 struct State {
     key: Option<SigningKey>,
-    /// Our signing clock (10 us since 2015-01-01), never going back: the last timestamp we
-    /// used or accepted.
-    timestamp: u64,
-    /// Last accepted timestamp per (link id, system id, component id), with its insertion order.
-    streams: HashMap<(u8, u32, u8), (u64, u64)>,
-    stream_order: u64,
+    /// Our signing clock and the streams seen.
+    replay: Replay,
+    /// When each station last had a list answered.
+    lists: ListLimiter,
     counters: SecurityCounters,
     last_log: Option<Instant>,
     suppressed: u64,
+    /// Key changes and refusals for the ground stations, oldest first.
+    notices: Vec<Notice>,
+    last_notice: Option<Instant>,
 }
 
 /// The security layer of one link, shared by its sending and receiving halves.
 pub struct Security {
     allowed_gcs: AllowList,
     accept_setup_signing: bool,
+    armed: ArmedState,
     system_id: u8,
     link_id: u8,
     key_file: Option<PathBuf>,
+    replay_file: Option<PathBuf>,
     state: Mutex<State>,
 }
 
@@ -243,17 +278,20 @@ impl Security {
         Self {
             allowed_gcs: config.allowed_gcs,
             accept_setup_signing: config.accept_setup_signing,
+            armed: config.armed,
             system_id: config.system_id,
             link_id: config.link_id,
             key_file: config.key_file,
+            replay_file: config.replay_file,
             state: Mutex::new(State {
                 key: config.key.filter(|k| !k.is_zero()),
-                timestamp: now_timestamp(),
-                streams: HashMap::new(),
-                stream_order: 0,
+                replay: Replay::new(),
+                lists: ListLimiter::default(),
                 counters: SecurityCounters::default(),
                 last_log: None,
                 suppressed: 0,
+                notices: Vec::new(),
+                last_notice: None,
             }),
         }
     }
@@ -294,9 +332,44 @@ impl Security {
             )
         };
         if let (Some(key), Some(path)) = (new_key, &self.key_file) {
-            persist(path, key.as_ref());
+            setup::persist(path, key.as_ref());
         }
         verdict
+    }
+
+    /// Restores the replay state from its file, if there is one (a missing file is a fresh
+    /// start). A file that cannot be read or parsed is an error: starting without it would
+    /// accept replays.
+    pub fn restore_replay_state(&self) -> Result<(), String> {
+        let Some(path) = &self.replay_file else {
+            return Ok(());
+        };
+        let text = match std::fs::read_to_string(path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+            Err(e) => return Err(format!("{}: {e}", path.display())),
+        };
+        self.lock()
+            .replay
+            .restore(&text)
+            .map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// Writes the replay state into its file if it changed since the last write (a small
+    /// synchronous write: call it off the control path, periodically and at shutdown).
+    pub fn save_replay_state(&self) -> std::io::Result<()> {
+        let Some(path) = &self.replay_file else {
+            return Ok(());
+        };
+        let Some(text) = self.lock().replay.take_snapshot() else {
+            return Ok(());
+        };
+        replay::write(path, &text)
+    }
+
+    /// Takes the notices for the ground stations (key changes, SETUP_SIGNING refusals).
+    pub fn take_notices(&self) -> Vec<Notice> {
+        std::mem::take(&mut self.lock().notices)
     }
 
     /// Judges `inbound` and counts (and rate-limits the logging of) the verdict.
@@ -304,13 +377,14 @@ impl Security {
         let verdict = self.judge(st, inbound);
         match verdict {
             Verdict::Admit => st.counters.admitted += 1,
-            Verdict::Consumed => {}
+            Verdict::Consumed => st.counters.consumed += 1,
             Verdict::Refused(r) => {
                 match r {
                     Refusal::Unsigned => st.counters.unsigned_refused += 1,
                     Refusal::BadSignature => st.counters.bad_signature += 1,
                     Refusal::Replay => st.counters.replayed += 1,
                     Refusal::NotAllowed => st.counters.not_allowed += 1,
+                    Refusal::RateLimited => st.counters.rate_limited += 1,
                     Refusal::SetupSigning => st.counters.setup_signing_refused += 1,
                 }
                 let now = Instant::now();
@@ -346,7 +420,10 @@ impl Security {
                     }
                     st.counters.admitted_signed += 1;
                 }
-                _ if class == Class::Changing => return Verdict::Refused(Refusal::Unsigned),
+                // Nothing unsigned is obeyed or answered; RADIO_STATUS is neither.
+                _ if !matches!(inbound.message, MavMessage::RADIO_STATUS(_)) => {
+                    return Verdict::Refused(Refusal::Unsigned)
+                }
                 _ => {}
             }
         }
@@ -356,33 +433,22 @@ impl Security {
         if let MavMessage::SETUP_SIGNING(s) = &inbound.message {
             return self.setup_signing(st, inbound, s);
         }
-        Verdict::Admit
-    }
-
-    fn setup_signing(&self, st: &mut State, inbound: &Inbound, s: &SETUP_SIGNING_DATA) -> Verdict {
-        if !self.accept_setup_signing || s.target_system != self.system_id {
-            return Verdict::Refused(Refusal::SetupSigning);
-        }
-        let key = SigningKey::from_bytes(s.secret_key);
-        let sysid = inbound.header.system_id;
-        if key.is_zero() {
-            if st.key.take().is_none() {
-                return Verdict::Refused(Refusal::SetupSigning);
+        // A list's kind: the message, and for missions the mission type (QGroundControl asks
+        // for the mission, fence and rally lists at once).
+        let list = match &inbound.message {
+            MavMessage::PARAM_REQUEST_LIST(_) => Some(0),
+            MavMessage::MISSION_REQUEST_LIST(m) => Some(1 + m.mission_type as u32),
+            _ => None,
+        };
+        if let Some(kind) = list {
+            if !st
+                .lists
+                .allow(inbound.header.system_id, kind, Instant::now())
+            {
+                return Verdict::Refused(Refusal::RateLimited);
             }
-            tracing::warn!(sysid, "signing turned off by a signed SETUP_SIGNING");
-        } else {
-            let was_on = st.key.replace(key).is_some();
-            tracing::warn!(
-                sysid,
-                "signing {} by SETUP_SIGNING",
-                if was_on { "key changed" } else { "turned on" }
-            );
         }
-        // Streams belong to a key; our clock moves on to the sender's if it is ahead.
-        st.streams.clear();
-        st.timestamp = st.timestamp.max(s.initial_timestamp & 0xFFFF_FFFF_FFFF);
-        st.counters.setup_signing_accepted += 1;
-        Verdict::Consumed
+        Verdict::Admit
     }
 
     /// The bytes to send for `frame`: signed when signing is on (`None`: drop it, it cannot be
@@ -405,37 +471,6 @@ impl Security {
     }
 }
 
-/// Writes the key SETUP_SIGNING left in force into `path`, or removes the file when it turned
-/// signing off. A failure is logged: the change still holds until the bridge restarts.
-fn persist(path: &Path, key: Option<&SigningKey>) {
-    let file = path.display();
-    let result = match key {
-        Some(key) => key.save(path),
-        None => match std::fs::remove_file(path) {
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
-            other => other,
-        },
-    };
-    match (result, key.is_some()) {
-        (Ok(()), true) => tracing::info!(file = %file, "signing key saved"),
-        (Ok(()), false) => tracing::info!(file = %file, "signing key file removed"),
-        (Err(e), _) => tracing::error!(
-            file = %file,
-            cause = %e,
-            "signing key file not updated: the change holds only until a restart"
-        ),
-    }
-}
-
-/// Our signing clock now: 10 us units since 2015-01-01 GMT (0 if the clock is before that).
-fn now_timestamp() -> u64 {
-    let now = SystemTime::now()
-        .duration_since(SystemTime::UNIX_EPOCH)
-        .map(|d| d.as_micros())
-        .unwrap_or(0);
-    (now.saturating_sub(1_420_070_400u128 * 1_000_000) / 10) as u64
-}
-
 /// The frame as a raw MAVLink 2 message, if it is one.
 fn v2_raw(frame: &[u8]) -> Option<MAVLinkV2MessageRaw> {
     if frame.first() != Some(&mavlink::MAV_STX_V2) || frame.len() > consts::MAX_FRAME_SIZE {
@@ -453,28 +488,10 @@ fn verify(st: &mut State, key: &SigningKey, raw: &MAVLinkV2MessageRaw) -> Result
     if !constant_time_eq(&sig, raw.signature_value()) {
         return Err(Refusal::BadSignature);
     }
-    let ts = raw.signature_timestamp();
     let stream = (raw.signature_link_id(), raw.system_id(), raw.component_id());
-    st.timestamp = st.timestamp.max(now_timestamp());
-    match st.streams.get(&stream) {
-        Some(&(last, _)) if ts <= last => return Err(Refusal::Replay),
-        None if ts.saturating_add(NEW_STREAM_WINDOW) < st.timestamp => return Err(Refusal::Replay),
-        _ => {}
+    if !st.replay.accept(stream, raw.signature_timestamp()) {
+        return Err(Refusal::Replay);
     }
-    if st.streams.len() >= MAX_STREAMS && !st.streams.contains_key(&stream) {
-        if let Some(oldest) = st
-            .streams
-            .iter()
-            .min_by_key(|(_, &(_, order))| order)
-            .map(|(k, _)| *k)
-        {
-            st.streams.remove(&oldest);
-        }
-    }
-    st.stream_order += 1;
-    let order = st.stream_order;
-    st.streams.insert(stream, (ts, order));
-    st.timestamp = st.timestamp.max(ts);
     Ok(())
 }
 
@@ -517,9 +534,7 @@ fn sign_frame(st: &mut State, key: &SigningKey, link_id: u8, frame: &[u8]) -> Op
     let msgid = u32::from_le_bytes([buf[msgid_at], buf[msgid_at + 1], buf[msgid_at + 2], 0]);
     let crc = mavlink::calculate_crc(&buf[1..body], MavMessage::extra_crc(msgid));
     buf[body..body + 2].copy_from_slice(&crc.to_le_bytes());
-    st.timestamp = st.timestamp.max(now_timestamp());
-    let ts = st.timestamp;
-    st.timestamp += 1;
+    let ts = st.replay.next_outgoing();
     let mut raw = MAVLinkV2MessageRaw::from_bytes_unparsed(buf);
     *raw.signature_link_id_mut() = link_id;
     raw.signature_timestamp_bytes_mut()

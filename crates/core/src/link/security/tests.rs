@@ -1,9 +1,11 @@
 //! Unit tests of the security layer: key formats and files, signing, replay, SETUP_SIGNING,
 //! the allow-list.
 
+use super::replay::{now_timestamp, NEW_STREAM_WINDOW};
 use super::*;
 use crate::link::{Encoder, FrameDecoder};
 use mavlink::dialects::common::*;
+use std::path::Path;
 use std::sync::Arc;
 
 const KEY: [u8; 32] = [7u8; 32];
@@ -41,6 +43,87 @@ fn signed_encoder(key: [u8; 32]) -> Encoder {
     e
 }
 
+/// Signing off on a link trusted for SETUP_SIGNING.
+fn trusting() -> Security {
+    Security::new(SecurityConfig {
+        accept_setup_signing: true,
+        ..Default::default()
+    })
+}
+
+#[test]
+fn setup_signing_is_refused_while_armed_and_on_an_untrusted_link_and_each_change_is_told() {
+    let (armed, armed_state) = watch::channel(true);
+    let sec = Security::new(SecurityConfig {
+        accept_setup_signing: true,
+        armed: armed_state,
+        ..Default::default()
+    });
+    let mut stranger = Encoder::new(66, 190);
+    assert_eq!(
+        sec.admit(&inbound(&stranger.encode(&setup_signing(KEY)))),
+        Verdict::Refused(Refusal::SetupSigning)
+    );
+    assert!(!sec.is_signing());
+    let notices = sec.take_notices();
+    assert_eq!(notices.len(), 1, "{notices:?}");
+    assert!(notices[0].text.contains("armed"), "{notices:?}");
+    // Disarmed: obeyed, and told with the fingerprint, never the key.
+    armed.send_replace(false);
+    assert_eq!(
+        sec.admit(&inbound(&stranger.encode(&setup_signing(KEY)))),
+        Verdict::Consumed
+    );
+    let notices = sec.take_notices();
+    let fingerprint = SigningKey::from_bytes(KEY).fingerprint();
+    assert!(notices[0].text.contains(&fingerprint), "{notices:?}");
+    assert!(!notices[0].text.contains("0707"), "{notices:?}");
+
+    let untrusted = Security::new(SecurityConfig::default());
+    assert_eq!(
+        untrusted.admit(&inbound(&stranger.encode(&setup_signing(KEY)))),
+        Verdict::Refused(Refusal::SetupSigning)
+    );
+    assert!(!untrusted.is_signing());
+    assert!(untrusted.take_notices()[0]
+        .text
+        .contains("refused on this link"));
+}
+
+#[test]
+fn a_passphrase_is_no_key_but_derives_one_as_mavproxy_does() {
+    assert!(matches!(
+        SigningKey::parse(b"correct horse battery staple 123"),
+        Err(KeyFormatError::Passphrase)
+    ));
+    // MAVProxy: hashlib.sha256("hello".encode()).digest()
+    let key = SigningKey::from_passphrase("hello").unwrap();
+    assert_eq!(
+        key.expose()[..4],
+        [0x2c, 0xf2, 0x4d, 0xba],
+        "sha256(\"hello\") = 2cf24dba..."
+    );
+}
+
+#[test]
+fn a_key_file_others_may_read_is_refused() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = std::env::temp_dir().join(format!("rovbridge-keymode-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("k.key");
+    SigningKey::from_bytes(KEY).save(&path).unwrap();
+    assert!(SigningKey::from_file(&path).is_ok());
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o640)).unwrap();
+    assert!(matches!(
+        SigningKey::from_file(&path),
+        Err(KeyError::Format {
+            source: KeyFormatError::Readable(0o640),
+            ..
+        })
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 fn signing_on() -> Security {
     Security::new(SecurityConfig {
         key: Some(SigningKey::from_bytes(KEY)),
@@ -70,7 +153,7 @@ fn key_parses_hex_and_raw_and_refuses_the_rest() {
 }
 
 #[test]
-fn signing_on_refuses_unsigned_changes_and_admits_unsigned_reads() {
+fn signing_on_refuses_unsigned_changes_and_reads_but_not_radio_status() {
     let sec = signing_on();
     let mut plain = Encoder::new(255, 190);
     let arm = inbound(&plain.encode(&arm()));
@@ -79,14 +162,20 @@ fn signing_on_refuses_unsigned_changes_and_admits_unsigned_reads() {
         target_system: 1,
         target_component: 1,
     });
-    assert_eq!(sec.admit(&inbound(&plain.encode(&read))), Verdict::Admit);
+    assert_eq!(
+        sec.admit(&inbound(&plain.encode(&read))),
+        Verdict::Refused(Refusal::Unsigned),
+        "an unsigned read would make the vehicle answer: an amplifier"
+    );
     let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA::default());
     assert_eq!(
         sec.admit(&inbound(&plain.encode(&hb))),
         Verdict::Refused(Refusal::Unsigned)
     );
+    let radio = MavMessage::RADIO_STATUS(RADIO_STATUS_DATA::default());
+    assert_eq!(sec.admit(&inbound(&plain.encode(&radio))), Verdict::Admit);
     let c = sec.counters();
-    assert_eq!((c.unsigned_refused, c.admitted), (2, 1));
+    assert_eq!((c.unsigned_refused, c.admitted), (3, 1));
 }
 
 #[test]
@@ -151,7 +240,7 @@ fn outgoing_frames_are_signed_and_verify_with_the_key() {
 
 #[test]
 fn setup_signing_turns_signing_on_then_needs_a_signature() {
-    let sec = Security::new(SecurityConfig::default());
+    let sec = trusting();
     let mut plain = Encoder::new(255, 190);
     assert_eq!(
         sec.admit(&inbound(&plain.encode(&setup_signing(KEY)))),
@@ -181,6 +270,7 @@ fn setup_signing_writes_the_key_file_and_signing_off_removes_it() {
     assert!(SigningKey::from_file_if_exists(&path).unwrap().is_none());
     let sec = Security::new(SecurityConfig {
         key_file: Some(path.clone()),
+        accept_setup_signing: true,
         ..Default::default()
     });
     let mut plain = Encoder::new(255, 190);
@@ -220,6 +310,7 @@ fn setup_signing_writes_the_key_file_and_signing_off_removes_it() {
 fn an_unwritable_key_file_keeps_the_key_in_memory() {
     let sec = Security::new(SecurityConfig {
         key_file: Some("/nonexistent-dir/rovbridge/signing.key".into()),
+        accept_setup_signing: true,
         ..Default::default()
     });
     let setup = MavMessage::SETUP_SIGNING(SETUP_SIGNING_DATA {
