@@ -269,6 +269,10 @@ fn services(a: &CommonArgs) -> anyhow::Result<rovbridge::runner::Services> {
         s.tlog = Some(log);
     }
     s.step_log = a.step_log.clone();
+    // A serial device can be unplugged and come back: a link loss, not the end of the run.
+    if matches!(a.gcs, LinkAddr::Serial { .. }) {
+        s.gcs_reopen = Some(a.gcs.clone());
+    }
     Ok(s)
 }
 

@@ -34,6 +34,9 @@ use tokio::time::{Instant, MissedTickBehavior};
 /// Period of the vehicle's clock tick (streams, failsafes).
 const TICK: Duration = Duration::from_millis(10);
 
+/// How often a lost ground-station link is opened again ([`Services::gcs_reopen`]).
+pub const REOPEN_EVERY: Duration = Duration::from_secs(1);
+
 /// How often the signing replay state is written back while it changes.
 pub const REPLAY_SAVE_EVERY: Duration = Duration::from_secs(5);
 
@@ -58,6 +61,10 @@ pub struct Services {
     ///
     /// [`SecurityConfig::armed`]: crate::link::SecurityConfig::armed
     pub armed: watch::Sender<bool>,
+    /// Where to reopen the ground-station link when it is lost for good (a serial device
+    /// unplugged): the run goes on without it, the GCS failsafe runs, and the device is opened
+    /// again every [`REOPEN_EVERY`] until it is back. `None`: such a loss ends the run.
+    pub gcs_reopen: Option<crate::link::LinkAddr>,
 }
 
 impl Default for Services {
@@ -78,6 +85,7 @@ impl Default for Services {
             step_log: None,
             allow_list: watch::Sender::new(None),
             armed: watch::Sender::new(false),
+            gcs_reopen: None,
         }
     }
 }
@@ -95,6 +103,7 @@ impl Services {
             step_log: None,
             allow_list: watch::Sender::new(None),
             armed: watch::Sender::new(false),
+            gcs_reopen: None,
         }
     }
 
@@ -127,7 +136,8 @@ pub async fn run(
     run_with(vehicle, gcs, plant, Services::default(), shutdown).await
 }
 
-/// Runs until `shutdown` completes or a link fails for good (a serial device that vanished).
+/// Runs until `shutdown` completes or a link fails for good (a serial device that vanished,
+/// unless [`Services::gcs_reopen`] says where to open the ground-station link again).
 pub async fn run_with(
     mut vehicle: Vehicle,
     mut gcs: Link,
@@ -142,6 +152,9 @@ pub async fn run_with(
     services.armed.send_replace(vehicle.is_armed());
     let security = gcs.security().cloned();
     let mut replay_saved = Instant::now();
+    // Whether the ground-station link is up, and when it was last tried while it is not.
+    let mut gcs_up = true;
+    let mut reopen_tried = Instant::now();
     if let Ok(unix) = SystemTime::now().duration_since(UNIX_EPOCH) {
         vehicle.set_unix_epoch(unix);
     }
@@ -171,18 +184,29 @@ pub async fn run_with(
                 }
                 Err(e) => stop_if_fatal(e)?,
             },
-            m = gcs.rx.recv() => match m {
+            m = gcs.rx.recv(), if gcs_up => match m {
                 Ok(m) => {
                     if let Some(log) = tlog {
                         log.record(&m.frame);
                     }
                     vehicle.handle_gcs(start.elapsed(), &m.header, &m.message)
                 }
+                Err(e) if e.is_fatal() && services.gcs_reopen.is_some() => {
+                    tracing::error!(cause = %e, "ground-station link lost: controlling on, reopening it");
+                    gcs_up = false;
+                }
                 Err(e) => stop_if_fatal(e)?,
             },
             Some(done) = done_rx.recv() => vehicle.complete(done),
             _ = tick.tick() => {
                 vehicle.tick(start.elapsed());
+                if let Some(addr) = services.gcs_reopen.as_ref().filter(|_| !gcs_up && reopen_tried.elapsed() >= REOPEN_EVERY) {
+                    reopen_tried = Instant::now();
+                    if let Some(link) = reopen(addr, &security).await {
+                        gcs = link;
+                        gcs_up = true;
+                    }
+                }
                 if let Some(sec) = security.as_ref().filter(|_| replay_saved.elapsed() >= REPLAY_SAVE_EVERY) {
                     replay_saved = Instant::now();
                     let sec = sec.clone();
@@ -336,6 +360,26 @@ pub fn save(path: &Path, params: &Params) -> Result<Vec<String>, String> {
         std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))?;
     }
     Ok(changed.into_iter().map(String::from).collect())
+}
+
+/// Opens the ground-station link at `addr` again, with the security layer it had.
+async fn reopen(
+    addr: &crate::link::LinkAddr,
+    security: &Option<Arc<crate::link::Security>>,
+) -> Option<Link> {
+    match Link::open(addr).await {
+        Ok(mut link) => {
+            if let Some(sec) = security {
+                link.secure(sec.clone());
+            }
+            tracing::warn!(link = %addr, "ground-station link back");
+            Some(link)
+        }
+        Err(e) => {
+            tracing::debug!(cause = %e, "ground-station link still gone");
+            None
+        }
+    }
 }
 
 /// Writes the signing replay state back (if it changed); a failure is logged.

@@ -52,6 +52,9 @@ async fn commands_and_heartbeats_go_on_under_a_flood_of_64_kib_garbage_datagrams
     let during = sent.load(Ordering::Relaxed) - before;
     stop.store(true, Ordering::Relaxed);
     flood.join().unwrap();
-    assert!(during >= 30, "the flood went on meanwhile ({during} datagrams)");
+    assert!(
+        during >= 30,
+        "the flood went on meanwhile ({during} datagrams)"
+    );
     drop(sim);
 }
