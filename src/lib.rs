@@ -12,7 +12,9 @@
 //! fed with messages and clock ticks, tested and fuzzed without sockets), its MAVLink parameter
 //! table ([`registry`]), and the I/O around them ([`runner`], [`sim`], [`commands`]).
 
-pub use rovbridge_core::{axis, contract, control, link, model, params, process, trajectory};
+pub use rovbridge_core::{
+    axis, contract, control, files, link, model, params, process, trajectory,
+};
 
 pub mod certificate;
 pub mod commands;

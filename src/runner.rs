@@ -350,14 +350,15 @@ fn spawn_request(req: Request, services: &Services, done: mpsc::UnboundedSender<
 }
 
 /// Writes the registry values of `params` into the TOML file at `path` (comments kept),
-/// atomically; returns the names that changed.
+/// atomically, keeping the file's mode and owner and writing through a symlink (a read-only
+/// file is refused); returns the names that changed.
 pub fn save(path: &Path, params: &Params) -> Result<Vec<String>, String> {
+    use crate::files::{write_atomic, Keep};
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let (new, changed) = registry::save_into_toml(&text, params).map_err(|e| e.to_string())?;
     if !changed.is_empty() {
-        let tmp = path.with_extension(format!("toml.tmp{}", std::process::id()));
-        std::fs::write(&tmp, new).map_err(|e| format!("{}: {e}", tmp.display()))?;
-        std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))?;
+        write_atomic(path, new.as_bytes(), Keep::Existing)
+            .map_err(|e| format!("{e}: {}", path.display()))?;
     }
     Ok(changed.into_iter().map(String::from).collect())
 }

@@ -6,6 +6,7 @@
 //! - [`axis`]: the four controlled axes (x, y, z, yaw) and their names;
 //! - [`control`]: the delayed saturated PD law, the delay monitor and the typed time stamps;
 //! - [`contract`]: the plant-link contract (which MAVLink messages carry state and commands);
+//! - [`files`]: replacing a file atomically, keeping its mode and owner;
 //! - [`link`]: MAVLink links (address grammar, UDP, serial, signing, tlog);
 //! - [`trajectory`]: the trajectory CSV format the simulator writes and `rovbridge plot` reads;
 //! - [`process`]: tracing set-up and the shutdown signal every binary uses.
@@ -15,6 +16,7 @@
 pub mod axis;
 pub mod contract;
 pub mod control;
+pub mod files;
 pub mod link;
 pub mod model;
 pub mod params;
