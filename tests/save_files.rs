@@ -1,7 +1,8 @@
 //! Process level (issue 13, case 7): MAV_CMD_PREFLIGHT_STORAGE writes the parameter file back
 //! without changing what the owner decided about it: a read-only file is refused with a FAILED
 //! ack and the reason, a symlink stays a symlink to its updated target, the mode is kept, and
-//! no temporary file is left behind.
+//! no temporary file is left behind. A file cut short, or durations out of their range, keep
+//! the bridge from starting, and the same values are refused over PARAM_SET.
 
 use rovbridge_testkit as common;
 
@@ -100,4 +101,79 @@ async fn saving_through_a_symlink_updates_its_target_and_keeps_the_mode() {
     assert!(saved.contains("gcs_timeout = 7.5"), "{saved}");
     assert_eq!(mode(&real), 0o640, "mode kept");
     let _ = std::fs::remove_dir_all(real.parent().unwrap());
+}
+
+/// `rovbridge run` on `params`: it must refuse to start (exit within 10 s, without a ready
+/// line); returns what it said.
+fn refused_start(params: &Path) -> String {
+    use std::io::Read;
+    let mut child = std::process::Command::new(rovbridge_bin())
+        .args(["run", "--params", params.to_str().unwrap()])
+        .args([
+            "--gcs",
+            "udpout:127.0.0.1:9",
+            "--plant",
+            "udpin:127.0.0.1:0",
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + Duration::from_secs(10);
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("started on {}", params.display());
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut text = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut text)
+        .unwrap();
+    assert!(!status.success(), "{text}");
+    text
+}
+
+#[tokio::test]
+async fn a_truncated_file_or_an_absurd_duration_is_refused_and_so_is_the_same_over_param_set() {
+    let params = scratch_params("values");
+    let text = std::fs::read_to_string(&params).unwrap();
+    let truncated = params.with_file_name("truncated.toml");
+    std::fs::write(&truncated, &text[..text.find("[security]").unwrap()]).unwrap();
+    let said = refused_start(&truncated);
+    assert!(said.contains("security"), "{said}");
+    for (field, bad) in [
+        ("gcs_timeout = 5.0", "gcs_timeout = 1e300"),
+        ("plant_timeout = 1.0", "plant_timeout = 1e-9"),
+    ] {
+        let absurd = params.with_file_name("absurd.toml");
+        assert!(text.contains(field), "{field}");
+        std::fs::write(&absurd, text.replace(field, bad)).unwrap();
+        let said = refused_start(&absurd);
+        let name = field.split(' ').next().unwrap();
+        assert!(said.contains(&format!("failsafe.{name}")), "{said}");
+    }
+    // Over PARAM_SET: refused, the value in force echoed.
+    let mut gcs = Gcs::bind().await;
+    let sim = spawn_ready(
+        &rovbridge_bin(),
+        &sim_args(&params, &gcs.addr(), &["--lockstep"]),
+    )
+    .await;
+    gcs.wait_heartbeat().await;
+    for v in [1e30, 1e-9] {
+        assert_eq!(gcs.param_set("FS_GCS_TIMEOUT", v).await, 5.0);
+        assert_eq!(gcs.param_set("FS_PLANT_TIMEOUT", v).await, 1.0);
+    }
+    assert_eq!(gcs.param_set("FS_DLY_GRACE", 1e30).await, 1.0);
+    drop(sim);
+    let _ = std::fs::remove_dir_all(params.parent().unwrap());
 }

@@ -219,27 +219,17 @@ mod tests {
     }
 
     #[test]
-    fn save_adds_a_section_the_file_lacks() {
+    fn a_file_without_a_section_does_not_load_and_saving_adds_it() {
         let text = bluerov2_text();
-        let cut = text.find("[failsafe]").unwrap();
-        let end = text[cut..].find("[streams]").unwrap() + cut;
-        let without = format!("{}{}", &text[..cut], &text[end..]);
-        let p = Params::from_toml_str(&without).unwrap();
-        let (same, changed) = save_into_toml(&without, &p).unwrap();
-        assert!(
-            changed.is_empty(),
-            "defaults left out are not written: {changed:?}"
-        );
-        assert_eq!(same, without);
-        let q = with_value(&p, "FS_GCS_TIMEOUT", 9.0).unwrap();
-        let (new, _) = save_into_toml(&without, &q).unwrap();
-        assert_eq!(Params::from_toml_str(&new).unwrap(), q);
-        // Without [security], saving SYSID_* adds it.
-        let cut = without.find("[security]").unwrap();
-        let without = &without[..cut];
-        let q = with_value(&q, "SYSID_MYGCS", 200.0).unwrap();
+        let full = Params::from_toml_str(&text).unwrap();
+        let cut = text.find("[security]").unwrap();
+        let truncated = &text[..cut];
+        let e = Params::from_toml_str(truncated).unwrap_err().to_string();
+        assert!(e.contains("missing field `security`"), "{e}");
+        // Saving SYSID_* into a file that lacks [security] adds it.
+        let q = with_value(&full, "SYSID_MYGCS", 200.0).unwrap();
         let q = with_value(&q, "SYSID_ENFORCE", 1.0).unwrap();
-        let (new, changed) = save_into_toml(without, &q).unwrap();
+        let (new, changed) = save_into_toml(truncated, &q).unwrap();
         assert!(changed.contains(&"SYSID_MYGCS") && changed.contains(&"SYSID_ENFORCE"));
         assert!(new.contains("[security]"), "{new}");
         assert_eq!(Params::from_toml_str(&new).unwrap(), q);

@@ -52,6 +52,18 @@ pub(crate) fn finite(field: &str, x: f64) -> Result<f64, ParamsError> {
     }
 }
 
+/// Checks that `x` is finite and within `[lo, hi]`, naming `field` and the range if not.
+pub(crate) fn in_range(field: &str, x: f64, lo: f64, hi: f64) -> Result<f64, ParamsError> {
+    if (lo..=hi).contains(&finite(field, x)?) {
+        Ok(x)
+    } else {
+        Err(ParamsError::invalid(
+            field,
+            format!("must be in [{lo}, {hi}], got {x}"),
+        ))
+    }
+}
+
 /// Checks that `x` is finite and strictly positive.
 pub(crate) fn positive(field: &str, x: f64) -> Result<f64, ParamsError> {
     if finite(field, x)? > 0.0 {

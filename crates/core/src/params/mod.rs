@@ -18,7 +18,7 @@ pub use crate::axis::AXIS_NAMES;
 pub use certificate::{CertificateParams, CoupledMode, Formulation, PlantOverride};
 pub use control::{ControlParams, DelayBounds};
 pub use error::ParamsError;
-pub(crate) use error::{finite, non_negative, positive};
+pub(crate) use error::{finite, in_range, non_negative, positive};
 pub use sections::{FailsafeAction, FailsafeParams, SecurityParams, SitlParams, StreamParams};
 pub use vehicle::{ThrusterParams, VehicleParams};
 
@@ -32,7 +32,9 @@ pub use link::{
     LinkDirectionName, LinkDirectionParams, LinkModelParams, LinkOverride,
 };
 
-/// Everything a parameter file holds.
+/// Everything a parameter file holds. Every section must be there: a file cut short is an
+/// error naming the first section missing, not a run on defaults (a lost `[security]` would
+/// turn the allow-list off).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Params {
@@ -45,22 +47,16 @@ pub struct Params {
     /// Bounds on the round-trip delay and its rate (the paper's Assumption 1).
     pub delay: DelayBounds,
     /// Which certificate decides targets, and how plant bounds are widened for it.
-    #[serde(default)]
     pub certificate: CertificateParams,
     /// The simulated plant: rates, initial state, command timeout.
-    #[serde(default)]
     pub sitl: SitlParams,
     /// The simulated link between vehicle and bridge (delay, loss, duplication, reordering).
-    #[serde(default)]
     pub link: LinkModelParams,
     /// Failsafe actions and timeouts.
-    #[serde(default)]
     pub failsafe: FailsafeParams,
     /// Telemetry stream rates towards the ground station.
-    #[serde(default)]
     pub streams: StreamParams,
     /// Which ground stations may change state (SYSID_MYGCS, SYSID_ENFORCE).
-    #[serde(default)]
     pub security: SecurityParams,
 }
 

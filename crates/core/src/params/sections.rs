@@ -1,6 +1,6 @@
 //! The `[sitl]`, `[failsafe]`, `[streams]` and `[security]` sections.
 
-use super::{non_negative, positive, ParamsError};
+use super::{in_range, non_negative, positive, ParamsError};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
 
@@ -40,13 +40,7 @@ impl Default for SitlParams {
 
 impl SitlParams {
     pub(crate) fn validate(&self) -> Result<(), ParamsError> {
-        let hz = positive("sitl.physics_hz", self.physics_hz)?;
-        if hz < 500.0 {
-            return Err(ParamsError::invalid(
-                "sitl.physics_hz",
-                format!("must be >= 500, got {hz}"),
-            ));
-        }
+        let hz = in_range("sitl.physics_hz", self.physics_hz, 500.0, 10_000.0)?;
         let s = positive("sitl.sample_hz", self.sample_hz)?;
         if s > hz {
             return Err(ParamsError::invalid(
@@ -54,7 +48,7 @@ impl SitlParams {
                 format!("must not exceed physics_hz ({hz}), got {s}"),
             ));
         }
-        positive("sitl.command_timeout", self.command_timeout)?;
+        in_range("sitl.command_timeout", self.command_timeout, 0.01, 10.0)?;
         for (name, arr) in [
             ("initial_position", &self.initial_position[..]),
             ("initial_attitude", &self.initial_attitude[..]),
@@ -143,10 +137,12 @@ impl Default for FailsafeParams {
 
 impl FailsafeParams {
     pub(crate) fn validate(&self) -> Result<(), ParamsError> {
-        positive("failsafe.gcs_timeout", self.gcs_timeout)?;
-        non_negative("failsafe.delay_grace", self.delay_grace)?;
-        non_negative("failsafe.delay_clear", self.delay_clear)?;
-        positive("failsafe.plant_timeout", self.plant_timeout)?;
+        // ArduPilot's FS_GCS_TIMEOUT range; the others have no ArduSub counterpart: long
+        // enough for a sample period or two, short enough that a failsafe still means something.
+        in_range("failsafe.gcs_timeout", self.gcs_timeout, 2.0, 120.0)?;
+        in_range("failsafe.delay_grace", self.delay_grace, 0.0, 60.0)?;
+        in_range("failsafe.delay_clear", self.delay_clear, 0.0, 60.0)?;
+        in_range("failsafe.plant_timeout", self.plant_timeout, 0.05, 10.0)?;
         Ok(())
     }
 }
