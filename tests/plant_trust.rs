@@ -31,34 +31,10 @@ async fn positions(gcs: &mut Gcs, n: usize) -> Vec<LOCAL_POSITION_NED_DATA> {
 #[tokio::test]
 async fn forged_plant_traffic_from_a_foreign_socket_changes_nothing() {
     let params = default_params();
-    let plant_port = std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
     let mut gcs = Gcs::bind().await;
-    let plant = format!("127.0.0.1:{plant_port}");
-    let bridge_args: Vec<String> = [
-        "run",
-        "--params",
-        &params.display().to_string(),
-        "--gcs",
-        &gcs.addr(),
-        "--plant",
-        &format!("udpin:{plant}"),
-    ]
-    .map(String::from)
-    .into();
-    let _bridge = spawn_ready(&rovbridge_bin(), &bridge_args).await;
-    let sitl_args: Vec<String> = [
-        "--params",
-        &params.display().to_string(),
-        "--link",
-        &format!("udpout:{plant}"),
-    ]
-    .map(String::from)
-    .into();
-    let sitl = spawn_ready(&sitl_bin(), &sitl_args).await;
+    let plant = format!("127.0.0.1:{}", free_port());
+    let _bridge = start_run(&params, &gcs, &plant).await;
+    let sitl = start_vehicle(&params, &plant).await;
     let sitl_addr = ready_field(&sitl.ready, "local");
     gcs.wait_heartbeat().await;
     let start = positions(&mut gcs, 1).await.remove(0);

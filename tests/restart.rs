@@ -14,41 +14,17 @@ const POS_ONLY_WITH_YAW: u16 = 0x09F8;
 
 /// `rovbridge run` on `params`, towards `gcs`, with its plant link bound at `plant_port`.
 async fn start_bridge(params: &Path, gcs: &Gcs, plant_port: u16) -> Proc {
-    let args: Vec<String> = [
-        "run",
-        "--params",
-        &params.display().to_string(),
-        "--gcs",
-        &gcs.addr(),
-        "--plant",
-        &format!("udpin:127.0.0.1:{plant_port}"),
-    ]
-    .map(String::from)
-    .into();
-    spawn_ready(&rovbridge_bin(), &args).await
+    start_run(params, gcs, &format!("127.0.0.1:{plant_port}")).await
 }
 
 #[tokio::test]
 async fn a_bridge_killed_in_flight_comes_back_disarmed_with_its_saved_parameters() {
     let params = scratch_params("restart");
-    // The bridge binds the plant port, the vehicle sends to it: picked here and released (the
-    // kernel does not hand a just-released ephemeral port out again at once).
-    let plant_port = std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    // The bridge binds the plant port, the vehicle sends to it.
+    let plant_port = free_port();
     let mut gcs = Gcs::bind().await;
     let bridge = start_bridge(&params, &gcs, plant_port).await;
-    let sitl_args: Vec<String> = [
-        "--params",
-        &params.display().to_string(),
-        "--link",
-        &format!("udpout:127.0.0.1:{plant_port}"),
-    ]
-    .map(String::from)
-    .into();
-    let _vehicle = spawn_ready(&sitl_bin(), &sitl_args).await;
+    let _vehicle = start_vehicle(&params, &format!("127.0.0.1:{plant_port}")).await;
 
     gcs.wait_heartbeat().await;
     gcs.wait_delay_measured().await;

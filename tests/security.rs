@@ -194,13 +194,7 @@ async fn setup_signing_from_the_gcs_turns_signing_on_and_the_key_is_never_sent()
     let params = scratch_params("setup");
     let log = params.with_file_name("bridge.log");
     let mut gcs = Gcs::bind().await;
-    let sim = start_logged(
-        &params,
-        &gcs.addr(),
-        &["--setup-signing-on", "loopback"],
-        &log,
-    )
-    .await;
+    let sim = start_trusting_loopback(&params, &gcs.addr(), &log).await;
     gcs.wait_heartbeat().await;
     gcs.send(&setup_signing(KEY));
     // From now on every frame the bridge sends is signed with KEY, and never carries it.
@@ -378,13 +372,7 @@ async fn a_key_set_by_setup_signing_survives_a_restart() {
     let params = scratch_params("signing-restart");
     let key_file = params.with_file_name("bluerov2.signing.key");
     let log = params.with_file_name("bridge.log");
-    let sim = start_logged(
-        &params,
-        "udpin:127.0.0.1:0",
-        &["--setup-signing-on", "loopback"],
-        &log,
-    )
-    .await;
+    let sim = start_trusting_loopback(&params, "udpin:127.0.0.1:0", &log).await;
     assert!(!key_file.exists());
     let out = signing_restart_script("setup", &ready_field(&sim.ready, "gcs")).await;
     assert!(out.contains("signed command accepted"), "{out}");

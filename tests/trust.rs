@@ -32,13 +32,7 @@ async fn setup_signing_while_armed_is_refused_and_said_why() {
     let key_file = params.with_file_name("bluerov2.signing.key");
     let log = params.with_file_name("bridge.log");
     let mut gcs = Gcs::bind().await;
-    let sim = start_logged(
-        &params,
-        &gcs.addr(),
-        &["--setup-signing-on", "loopback"],
-        &log,
-    )
-    .await;
+    let sim = start_trusting_loopback(&params, &gcs.addr(), &log).await;
     let bridge = ready_field(&sim.ready, "gcs");
     gcs.wait_heartbeat().await;
     gcs.arm_guided().await;

@@ -496,6 +496,46 @@ pub fn sim_args(params: &Path, gcs: &str, extra: &[&str]) -> Vec<String> {
     args
 }
 
+/// Starts `rovbridge run` on `params` towards `gcs`, its plant link `udpin:` at `plant`
+/// (HOST:PORT), where a vehicle (`rov-sitl --link udpout:PLANT`) is to send.
+pub async fn start_run(params: &Path, gcs: &Gcs, plant: &str) -> Proc {
+    let args: Vec<String> = [
+        "run",
+        "--params",
+        &params.display().to_string(),
+        "--gcs",
+        &gcs.addr(),
+        "--plant",
+        &format!("udpin:{plant}"),
+    ]
+    .map(String::from)
+    .into();
+    spawn_ready(&rovbridge_bin(), &args).await
+}
+
+/// A loopback port for a process to bind: picked here and released (the kernel does not hand a
+/// just-released ephemeral port out again at once).
+pub fn free_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// Starts `rov-sitl` on `params`, sending to the bridge's plant link at `plant` (HOST:PORT).
+pub async fn start_vehicle(params: &Path, plant: &str) -> Proc {
+    let args: Vec<String> = [
+        "--params",
+        &params.display().to_string(),
+        "--link",
+        &format!("udpout:{plant}"),
+    ]
+    .map(String::from)
+    .into();
+    spawn_ready(&sitl_bin(), &args).await
+}
+
 /// Starts `rovbridge sim` on the default parameters (in real time unless `extra` says
 /// `--lockstep`) towards `gcs`.
 pub async fn start_sim(gcs: &Gcs, extra: &[&str]) -> Proc {

@@ -103,3 +103,9 @@ pub async fn start_logged(params: &Path, gcs_addr: &str, extra: &[&str], log: &P
         .stderr(std::fs::File::create(log).unwrap());
     spawn_ready_command(command).await
 }
+
+/// [`start_logged`] with SETUP_SIGNING obeyed on the loopback link the tests use
+/// (`--setup-signing-on loopback`).
+pub async fn start_trusting_loopback(params: &Path, gcs_addr: &str, log: &Path) -> Proc {
+    start_logged(params, gcs_addr, &["--setup-signing-on", "loopback"], log).await
+}
