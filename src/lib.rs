@@ -13,7 +13,7 @@
 //! table ([`registry`]), and the I/O around them ([`runner`], [`sim`], [`commands`]).
 
 pub use rovbridge_core::{
-    axis, contract, control, level, link, model, params, process, trajectory,
+    axis, contract, control, files, level, link, model, params, process, trajectory,
 };
 
 pub mod certificate;

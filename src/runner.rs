@@ -6,11 +6,15 @@
 //! What the vehicle asks for that takes longer than a control cycle ([`Request`]: solving a
 //! certificate, writing the parameter file) runs on tokio's blocking pool; its outcome comes back
 //! through a channel as a [`Completion`], so the loop itself never waits on it. The vehicle's
-//! [`Effect`]s are carried out here: the ground-station allow-list is published to the links'
-//! security layers ([`Services::allow_list`]). The ground-station link can be recorded to a tlog
-//! ([`Services::tlog`]).
+//! [`Effect`]s are carried out here: the ground-station allow-list and the armed state are
+//! published to the links' security layers ([`Services::allow_list`], [`Services::armed`]). What
+//! the ground-station link's security layer has to tell (key changes, SETUP_SIGNING refusals)
+//! is said by the vehicle as STATUSTEXT, and its replay state is written back every
+//! [`REPLAY_SAVE_EVERY`] (off the loop) and at shutdown. The ground-station link can be
+//! recorded to a tlog ([`Services::tlog`]).
 
 use crate::certificate::certify;
+use crate::link::security::ArmedState;
 use crate::link::tlog::Tlog;
 use crate::link::{AllowList, Encoder, Link, LinkError};
 use crate::params::Params;
@@ -31,6 +35,12 @@ use tokio::time::{Instant, MissedTickBehavior};
 /// Period of the vehicle's clock tick (streams, failsafes).
 const TICK: Duration = Duration::from_millis(10);
 
+/// How often a lost ground-station link is opened again ([`Services::gcs_reopen`]).
+pub const REOPEN_EVERY: Duration = Duration::from_secs(1);
+
+/// How often the signing replay state is written back while it changes.
+pub const REPLAY_SAVE_EVERY: Duration = Duration::from_secs(5);
+
 /// Solves a certificate for candidate parameters (blocking: seconds of SDP solving).
 pub type Certifier = Arc<dyn Fn(&Params) -> Result<Box<dyn TargetGate>, String> + Send + Sync>;
 
@@ -47,6 +57,15 @@ pub struct Services {
     /// The ground-station allow-list in force, for the links' security layers
     /// ([`Services::allow_list_of`]); the runner publishes every [`Effect::AllowList`] here.
     pub allow_list: watch::Sender<Option<BTreeSet<u8>>>,
+    /// Whether the vehicle is armed, for the links' security layers
+    /// ([`SecurityConfig::armed`]); the runner publishes every [`Effect::Armed`] here.
+    ///
+    /// [`SecurityConfig::armed`]: crate::link::SecurityConfig::armed
+    pub armed: watch::Sender<bool>,
+    /// Where to reopen the ground-station link when it is lost for good (a serial device
+    /// unplugged): the run goes on without it, the GCS failsafe runs, and the device is opened
+    /// again every [`REOPEN_EVERY`] until it is back. `None`: such a loss ends the run.
+    pub gcs_reopen: Option<crate::link::LinkAddr>,
 }
 
 impl Default for Services {
@@ -66,6 +85,8 @@ impl Default for Services {
             tlog: None,
             step_log: None,
             allow_list: watch::Sender::new(None),
+            armed: watch::Sender::new(false),
+            gcs_reopen: None,
         }
     }
 }
@@ -82,6 +103,8 @@ impl Services {
             tlog: None,
             step_log: None,
             allow_list: watch::Sender::new(None),
+            armed: watch::Sender::new(false),
+            gcs_reopen: None,
         }
     }
 
@@ -92,6 +115,15 @@ impl Services {
     pub fn allow_list_of(&self, vehicle: &Vehicle) -> AllowList {
         self.allow_list.send_replace(vehicle.allowed_gcs().cloned());
         self.allow_list.subscribe()
+    }
+
+    /// Publishes whether `vehicle` is armed and returns it for a link's
+    /// [`SecurityConfig::armed`]; it follows the vehicle while the runner runs.
+    ///
+    /// [`SecurityConfig::armed`]: crate::link::SecurityConfig::armed
+    pub fn armed_of(&self, vehicle: &Vehicle) -> ArmedState {
+        self.armed.send_replace(vehicle.is_armed());
+        self.armed.subscribe()
     }
 }
 
@@ -105,7 +137,8 @@ pub async fn run(
     run_with(vehicle, gcs, plant, Services::default(), shutdown).await
 }
 
-/// Runs until `shutdown` completes or a link fails for good (a serial device that vanished).
+/// Runs until `shutdown` completes or a link fails for good (a serial device that vanished,
+/// unless [`Services::gcs_reopen`] says where to open the ground-station link again).
 pub async fn run_with(
     mut vehicle: Vehicle,
     mut gcs: Link,
@@ -117,6 +150,12 @@ pub async fn run_with(
     services
         .allow_list
         .send_replace(vehicle.allowed_gcs().cloned());
+    services.armed.send_replace(vehicle.is_armed());
+    let security = gcs.security().cloned();
+    let mut replay_saved = Instant::now();
+    // Whether the ground-station link is up, and when it was last tried while it is not.
+    let mut gcs_up = true;
+    let mut reopen_tried = Instant::now();
     if let Ok(unix) = SystemTime::now().duration_since(UNIX_EPOCH) {
         vehicle.set_unix_epoch(unix);
     }
@@ -149,17 +188,40 @@ pub async fn run_with(
                 }
                 Err(e) => stop_if_fatal(e)?,
             },
-            m = gcs.rx.recv() => match m {
+            m = gcs.rx.recv(), if gcs_up => match m {
                 Ok(m) => {
                     if let Some(log) = tlog {
                         log.record(&m.frame);
                     }
                     vehicle.handle_gcs(start.elapsed(), &m.header, &m.message)
                 }
+                Err(e) if e.is_fatal() && services.gcs_reopen.is_some() => {
+                    tracing::error!(cause = %e, "ground-station link lost: controlling on, reopening it");
+                    gcs_up = false;
+                }
                 Err(e) => stop_if_fatal(e)?,
             },
             Some(done) = done_rx.recv() => vehicle.complete(done),
-            _ = tick.tick() => vehicle.tick(start.elapsed()),
+            _ = tick.tick() => {
+                vehicle.tick(start.elapsed());
+                if let Some(addr) = services.gcs_reopen.as_ref().filter(|_| !gcs_up && reopen_tried.elapsed() >= REOPEN_EVERY) {
+                    reopen_tried = Instant::now();
+                    if let Some(link) = reopen(addr, &security).await {
+                        gcs = link;
+                        gcs_up = true;
+                    }
+                }
+                if let Some(sec) = security.as_ref().filter(|_| replay_saved.elapsed() >= REPLAY_SAVE_EVERY) {
+                    replay_saved = Instant::now();
+                    let sec = sec.clone();
+                    tokio::task::spawn_blocking(move || save_replay_state(&sec));
+                }
+            }
+        }
+        if let Some(sec) = &security {
+            for notice in sec.take_notices() {
+                vehicle.say(notice.severity, &notice.text);
+            }
         }
         for (dest, msg) in vehicle.drain() {
             match dest {
@@ -191,8 +253,14 @@ pub async fn run_with(
                 Effect::AllowList(ids) => {
                     services.allow_list.send_replace(ids);
                 }
+                Effect::Armed(armed) => {
+                    services.armed.send_replace(armed);
+                }
             }
         }
+    }
+    if let Some(sec) = &security {
+        save_replay_state(sec);
     }
     if let Some(log) = services.tlog {
         if let Err(e) = log.close() {
@@ -286,14 +354,15 @@ fn spawn_request(req: Request, services: &Services, done: mpsc::UnboundedSender<
 }
 
 /// Writes the registry values of `params` into the TOML file at `path` (comments kept),
-/// atomically; returns the names that changed.
+/// atomically, keeping the file's mode and owner and writing through a symlink (a read-only
+/// file is refused); returns the names that changed.
 pub fn save(path: &Path, params: &Params) -> Result<Vec<String>, String> {
+    use crate::files::{write_atomic, Keep};
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let (new, changed) = registry::save_into_toml(&text, params).map_err(|e| e.to_string())?;
     if !changed.is_empty() {
-        let tmp = path.with_extension(format!("toml.tmp{}", std::process::id()));
-        std::fs::write(&tmp, new).map_err(|e| format!("{}: {e}", tmp.display()))?;
-        std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))?;
+        write_atomic(path, new.as_bytes(), Keep::Existing)
+            .map_err(|e| format!("{e}: {}", path.display()))?;
     }
     Ok(changed.into_iter().map(String::from).collect())
 }
@@ -332,6 +401,33 @@ async fn hand_over_queued(
         }
     }
     Ok(())
+}
+
+/// Opens the ground-station link at `addr` again, with the security layer it had.
+async fn reopen(
+    addr: &crate::link::LinkAddr,
+    security: &Option<Arc<crate::link::Security>>,
+) -> Option<Link> {
+    match Link::open(addr).await {
+        Ok(mut link) => {
+            if let Some(sec) = security {
+                link.secure(sec.clone());
+            }
+            tracing::warn!(link = %addr, "ground-station link back");
+            Some(link)
+        }
+        Err(e) => {
+            tracing::debug!(cause = %e, "ground-station link still gone");
+            None
+        }
+    }
+}
+
+/// Writes the signing replay state back (if it changed); a failure is logged.
+fn save_replay_state(security: &crate::link::Security) {
+    if let Err(e) = security.save_replay_state() {
+        tracing::error!(cause = %e, "signing replay state not saved");
+    }
 }
 
 /// A fatal link error ends the run ([`LinkError::is_fatal`]); a transient one is logged.

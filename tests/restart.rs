@@ -18,7 +18,7 @@ async fn a_bridge_killed_in_flight_comes_back_disarmed_with_its_saved_parameters
     let plant_port = released_port();
     let mut gcs = Gcs::bind().await;
     let bridge = start_bridge(&params, &gcs, plant_port).await;
-    let _vehicle = spawn_ready(&sitl_bin(), &sitl_args(&params, plant_port, &[])).await;
+    let _vehicle = start_vehicle(&params, plant_port).await;
 
     gcs.wait_heartbeat().await;
     gcs.wait_delay_measured().await;

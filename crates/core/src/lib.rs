@@ -7,6 +7,7 @@
 //! - [`level`]: the level-flight envelope (critical Munk speed against the saturation box);
 //! - [`control`]: the delayed saturated PD law, the delay monitor and the typed time stamps;
 //! - [`contract`]: the plant-link contract (which MAVLink messages carry state and commands);
+//! - [`files`]: replacing a file atomically, keeping its mode and owner;
 //! - [`link`]: MAVLink links (address grammar, UDP, serial, signing, tlog);
 //! - [`trajectory`]: the trajectory CSV format the simulator writes and `rovbridge plot` reads;
 //! - [`process`]: tracing set-up and the shutdown signal every binary uses.
@@ -16,6 +17,7 @@
 pub mod axis;
 pub mod contract;
 pub mod control;
+pub mod files;
 pub mod level;
 pub mod link;
 pub mod model;

@@ -5,12 +5,14 @@
 //! - [`lockstep`]: the real simulator and the real vehicle endpoint in one process;
 //! - [`flood`]: the ground-station flood of the flood test and benchmark;
 //! - [`harness`]: the byte-level vehicle rig of the property tests and the fuzzer;
-//! - [`python`]: the project-local Python environment made by `scripts/test`.
+//! - [`python`]: the project-local Python environment made by `scripts/test`;
+//! - [`signing`]: the key, key files and signing ground station of the signing tests.
 
 pub mod flood;
 pub mod harness;
 pub mod lockstep;
 mod python;
+pub mod signing;
 
 pub use python::{python, python_with};
 
@@ -520,6 +522,11 @@ pub async fn start_bridge(params: &Path, gcs: &Gcs, plant_port: u16) -> Proc {
     .map(String::from)
     .into();
     spawn_ready(&rovbridge_bin(), &args).await
+}
+
+/// Starts `rov-sitl` on `params`, sending to the bridge's plant link at `plant_port`.
+pub async fn start_vehicle(params: &Path, plant_port: u16) -> Proc {
+    spawn_ready(&sitl_bin(), &sitl_args(params, plant_port, &[])).await
 }
 
 /// Starts `rovbridge sim` on the default parameters (in real time unless `extra` says
