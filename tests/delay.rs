@@ -139,6 +139,11 @@ fn lossy_reordering_link_still_flies_and_never_applies_a_stale_command() {
     p.link.duplicate = 0.1;
     p.link.reorder = 0.1;
     p.link.reorder_ms = 30.0;
+    // A packet held back 30 ms moves the per-command delay by up to 30 ms from one command to
+    // the next, so the delay rate over its 0.2 s window leaves [mu1, mu2] now and then: the
+    // delay failsafe rightly fires. This test is about loss, duplication and reordering never
+    // getting a stale command applied, so the failsafe only warns here.
+    p.failsafe.delay_action = rovbridge::params::FailsafeAction::Warn;
     p.validate().unwrap();
     let mut l = Loop::new(&p);
     l.arm_guided();
@@ -155,8 +160,9 @@ fn lossy_reordering_link_still_flies_and_never_applies_a_stale_command() {
     l.run_until(60.0, |l| l.distance(goal) < 0.05);
     assert!(
         l.distance(goal) < 0.05,
-        "did not arrive: {:.3} m",
-        l.distance(goal)
+        "did not arrive: {:.3} m; {:?}",
+        l.distance(goal),
+        l.texts
     );
     let applied = l.applied();
     assert!(

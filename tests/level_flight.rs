@@ -50,8 +50,12 @@ impl Tilt {
 #[test]
 fn oblique_target_with_a_half_turn_at_the_largest_delay_is_flown_level() {
     let p = params();
-    // Half the certified round trip each way: d = d2.
-    let one_way = (p.delay.d2 * 1e3 / 2.0).round() as u32;
+    // The largest round trip the run-time checks fly: the force in force must never be older
+    // than d2, and it is held one state period h after it was computed, so d = d2 - h. Half of
+    // it each way.
+    let h = 1.0 / p.sitl.sample_hz;
+    let largest = p.delay.d2 - h;
+    let one_way = (largest * 1e3 / 2.0).round() as u32;
     let mut l = Loop::new(&params_at(p.sitl.initial_position[2], one_way));
     l.arm_guided();
     let goal = [10.0, 8.0, 2.0];
@@ -80,7 +84,7 @@ fn oblique_target_with_a_half_turn_at_the_largest_delay_is_flown_level() {
         tilt.roll.to_degrees(),
         tilt.pitch.to_degrees()
     );
-    assert!((d - p.delay.d2).abs() < 2e-3, "delay {d}");
+    assert!((d - largest).abs() < 2e-3, "delay {d}");
     assert!(
         l.distance(goal) < 0.05,
         "not reached: {}",
@@ -180,14 +184,21 @@ fn surface_mode_rises_to_where_the_vehicle_floats() {
 async fn rovbridge_sim_flies_the_acceptance_target_level_near_d2() {
     let p = params();
     // In real time the processes add scheduling jitter to the injected round trip (10 ms
-    // measured on an idle machine), which would trip the delay failsafe at exactly d2: 40 ms
-    // below it, for a loaded machine (d2 itself is flown in lockstep above).
-    let round_trip_ms = p.delay.d2 * 1e3 - 40.0;
+    // measured on an idle machine), which would trip the force-age check at the largest
+    // delay, d2 less one state period: 40 ms below that, for a loaded machine (the largest
+    // delay itself is flown in lockstep above).
+    let round_trip_ms = (p.delay.d2 - 1.0 / p.sitl.sample_hz) * 1e3 - 40.0;
     let one_way = format!("const:{}", round_trip_ms / 2.0);
     let mut gcs = Gcs::bind().await;
-    let sim = start_sim(&gcs, &["--speedup", "4", "--link-delay", &one_way]).await;
+    // Real time: under `--speedup N` every millisecond the bridge's scheduler adds counts N
+    // times on the vehicle's clock, and the force-age check (rightly) holds the vehicle.
+    let sim = start_sim(&gcs, &["--link-delay", &one_way]).await;
     gcs.wait_heartbeat().await;
     gcs.wait_delay_measured().await;
+    // This flight is about attitude in the real processes; on a loaded machine a scheduling
+    // hiccup can age the force in force past d2, and the delay failsafe (tested on its own in
+    // tests/guarantee.rs) would hold the vehicle where it is. Here it only warns.
+    assert_eq!(gcs.param_set("FS_DLY_ENABLE", 1.0).await, 1.0);
     gcs.arm_guided().await;
     let (goal, yaw) = ([10.0f32, 8.0, 2.0], std::f32::consts::PI);
     gcs.target_until_accepted(goal, yaw).await;
