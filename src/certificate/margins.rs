@@ -130,17 +130,24 @@ pub fn axis_margins(
     out
 }
 
-/// Margins of every axis.
+/// Margins of every axis, the axes searched side by side (each search is a chain of dependent
+/// solves, the axes are independent).
 pub fn margins(
     plants: &[AxisPlant],
     delay: &DelayBounds,
     cp: &CertificateParams,
     formulation: Formulation,
 ) -> Vec<AxisMargins> {
-    plants
-        .iter()
-        .map(|p| axis_margins(p, delay, cp, formulation))
-        .collect()
+    std::thread::scope(|scope| {
+        let searches: Vec<_> = plants
+            .iter()
+            .map(|p| scope.spawn(move || axis_margins(p, delay, cp, formulation)))
+            .collect();
+        searches
+            .into_iter()
+            .map(|s| s.join().expect("a margin search panicked"))
+            .collect()
+    })
 }
 
 #[cfg(test)]

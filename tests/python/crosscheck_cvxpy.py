@@ -14,13 +14,20 @@ Requires: numpy, cvxpy (with clarabel; scs optional).
 """
 
 import argparse
+import os
 import json
+import multiprocessing
 import subprocess
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 
-import cvxpy as cp
-import numpy as np
+# The LMIs are small: BLAS threads would only contend with the per-axis processes below. Set
+# before numpy loads OpenBLAS (the spawned workers inherit it).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import cvxpy as cp  # noqa: E402
+import numpy as np  # noqa: E402
 
 PSI_MARGIN = 1e-6
 POS_MARGIN = 1e-9
@@ -169,6 +176,12 @@ def axis_margins(axis, solver):
     return out
 
 
+def timed_axis_margins(axis, solver):
+    t0 = time.perf_counter()
+    out = axis_margins(axis, solver)
+    return out, time.perf_counter() - t0
+
+
 def close(a, b):
     if a is None or b is None:
         return a is None and b is None
@@ -225,12 +238,13 @@ def main():
           f"ratio cvxpy/rovbridge {py_s * 1e3 / max(rust_ms, 1e-9):.1f}")
     if not args.no_margins:
         margins = {m["axis"]: m for m in cert.get("margins") or []}
-        for ax in cert["axes"]:
-            if ax["global"] is None or ax["axis"] not in margins:
-                continue
-            t0 = time.perf_counter()
-            mine = axis_margins(ax, args.solver)
-            dt = time.perf_counter() - t0
+        axes = [ax for ax in cert["axes"] if ax["global"] is not None and ax["axis"] in margins]
+        # The axes' searches are independent: one process per core. Spawned, not forked: a
+        # child forked after the parent's solves would inherit OpenBLAS's thread pool locked.
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=os.cpu_count(), mp_context=ctx) as pool:
+            found = list(pool.map(timed_axis_margins, axes, [args.solver] * len(axes)))
+        for ax, (mine, dt) in zip(axes, found):
             theirs = margins[ax["axis"]]
             for name in ("d2_max", "m1_min", "speed_max"):
                 agree = close(mine[name], theirs[name])
