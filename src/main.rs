@@ -40,9 +40,12 @@ struct CommonArgs {
     /// Parameter file.
     #[arg(long, default_value = "params/bluerov2.toml")]
     params: PathBuf,
-    /// Ground-station link (udpin:, udpout:, serial:PORT:BAUD).
-    #[arg(long, default_value = "udpout:127.0.0.1:14550")]
-    gcs: LinkAddr,
+    /// Ground-station link (udpin:, udpout:, tcpin:, tcpout:HOST:PORT, serial:PORT:BAUD);
+    /// repeatable: messages for other systems are routed between the links as ArduPilot
+    /// routes them. Default: `[endpoints] gcs` of the params file, else
+    /// udpout:127.0.0.1:14550.
+    #[arg(long)]
+    gcs: Vec<LinkAddr>,
     /// MAVLink 2 signing key file for the ground-station link (32 raw bytes or 64 hex digits),
     /// which must exist. A key set by SETUP_SIGNING is written there (a signing-off one removes
     /// it). Default: PARAMS with the extension `.signing.key`, used if it exists; without a key
@@ -206,8 +209,7 @@ async fn run(a: RunArgs) -> anyhow::Result<()> {
     let params = load(&a.common.params)?;
     let vehicle = make_vehicle(params, &a.common)?;
     let mut services = services(&a.common)?;
-    let gcs = Link::open(&a.common.gcs).await?;
-    let gcs = secure_gcs(gcs, &a.common, &services, &vehicle)?;
+    let gcs = open_gcs(&a.common, &services, &vehicle, None).await?;
     let mut plant = Link::open(&a.plant).await?;
     plant.only_from(
         a.vehicle_addr
@@ -216,8 +218,8 @@ async fn run(a: RunArgs) -> anyhow::Result<()> {
     );
     let mut plant = secure_plant(plant, &a.plant_signing)?;
     services.plant_protocol = plant_protocol(&a.common, &mut plant, &vehicle).await?;
-    println!("rovbridge ready gcs={} plant={}", gcs.local, plant.local);
-    rovbridge::runner::run_with(vehicle, gcs, plant, services, shutdown).await?;
+    println!("rovbridge ready {} plant={}", ready_gcs(&gcs), plant.local);
+    rovbridge::runner::run_endpoints(vehicle, gcs, plant, services, shutdown).await?;
     Ok(())
 }
 
@@ -253,23 +255,23 @@ async fn sim(a: SimArgs) -> anyhow::Result<()> {
     let (plant, mut child) = rovbridge::sim::start_sitl(&sitl, &a.common.params, &extra).await?;
     let mut plant = secure_plant(plant, &a.plant_signing)?;
     let protocol = plant_protocol(&a.common, &mut plant, &vehicle).await?;
-    let (gcs, demo) = match a.demo {
+    let (demo_gcs, demo) = match a.demo {
         Some(target) => {
             // The demo ground station and the bridge's GCS link, joined on loopback.
             let station = tokio::net::UdpSocket::bind("127.0.0.1:0").await?;
             let addr = format!("udpout:{}", station.local_addr()?).parse::<LinkAddr>()?;
             let station = Link::from_udp_socket(station, None);
-            (Link::open(&addr).await?, Some((station, target)))
+            (Some(addr), Some((station, target)))
         }
-        None => (Link::open(&a.common.gcs).await?, None),
+        None => (None, None),
     };
     let mut services = services(&a.common)?;
     services.plant_protocol = protocol;
     // One clock per run: the bridge's is the simulated vehicle's, in real time and sped up
     // (not in lockstep: see rovbridge::clock).
     services.sim_clock = (!a.lockstep).then_some(a.speedup);
-    let gcs = secure_gcs(gcs, &a.common, &services, &vehicle)?;
-    println!("rovbridge ready gcs={} plant={}", gcs.local, plant.local);
+    let gcs = open_gcs(&a.common, &services, &vehicle, demo_gcs).await?;
+    println!("rovbridge ready {} plant={}", ready_gcs(&gcs), plant.local);
     let demo_done = async {
         match demo {
             Some((station, target)) => {
@@ -301,7 +303,7 @@ async fn sim(a: SimArgs) -> anyhow::Result<()> {
         let r = stop.await;
         let _ = tx.send(r);
     };
-    rovbridge::runner::run_with(vehicle, gcs, plant, services, stop).await?;
+    rovbridge::runner::run_endpoints(vehicle, gcs, plant, services, stop).await?;
     match rx.await.ok().flatten() {
         Some(Ok(status)) => anyhow::bail!("rov-sitl exited unexpectedly: {status}"),
         Some(Err(e)) => anyhow::bail!("rov-sitl: {e}"),
@@ -362,10 +364,54 @@ async fn plant_protocol(
     ))))
 }
 
+/// The ground-station links: `only` (the demo's), else `--gcs`, else the params file's
+/// `[endpoints]`, else udpout:127.0.0.1:14550; each opened and secured (one key for all, each
+/// link trusted with SETUP_SIGNING by its own kind), a serial one reopened when it is lost.
+async fn open_gcs(
+    a: &CommonArgs,
+    services: &rovbridge::runner::Services,
+    vehicle: &Vehicle,
+    only: Option<LinkAddr>,
+) -> anyhow::Result<Vec<rovbridge::runner::GcsEndpoint>> {
+    let addrs = match (only, &vehicle.params().endpoints) {
+        (Some(addr), _) => vec![addr],
+        (None, _) if !a.gcs.is_empty() => a.gcs.clone(),
+        (None, Some(e)) => e.links()?,
+        (None, None) => vec!["udpout:127.0.0.1:14550".parse()?],
+    };
+    let mut endpoints: Vec<rovbridge::runner::GcsEndpoint> = Vec::new();
+    for (i, addr) in addrs.iter().enumerate() {
+        let link = Link::open(addr)
+            .await
+            .with_context(|| format!("ground-station link {addr}"))?;
+        let link = match endpoints.first() {
+            None => secure_gcs(link, addr, a, services, vehicle)?,
+            Some(first) => rovbridge::commands::signing::secure_another(
+                link,
+                &first.link,
+                addr,
+                &a.setup_signing_on,
+                u8::try_from(i).context("too many ground-station links")?,
+            ),
+        };
+        // A serial device can be unplugged and come back: a link loss, not the end of the run.
+        let reopen = matches!(addr, LinkAddr::Serial { .. }).then(|| addr.clone());
+        endpoints.push(rovbridge::runner::GcsEndpoint { link, reopen });
+    }
+    Ok(endpoints)
+}
+
+/// `gcs=FIRST gcs_links=A,B,...` for the ready line (where each link is bound).
+fn ready_gcs(gcs: &[rovbridge::runner::GcsEndpoint]) -> String {
+    let locals: Vec<&str> = gcs.iter().map(|e| e.link.local.as_str()).collect();
+    format!("gcs={} gcs_links={}", locals[0], locals.join(","))
+}
+
 /// Puts the signing set-up of the command line and the vehicle's allow-list and armed state
-/// on the ground-station link (see [`rovbridge::commands::signing::secure_gcs`]).
+/// on the ground-station link at `addr` (see [`rovbridge::commands::signing::secure_gcs`]).
 fn secure_gcs(
     gcs: Link,
+    addr: &LinkAddr,
     a: &CommonArgs,
     services: &rovbridge::runner::Services,
     vehicle: &Vehicle,
@@ -374,7 +420,7 @@ fn secure_gcs(
     rovbridge::commands::signing::secure_gcs(
         gcs,
         GcsSecurity {
-            addr: &a.gcs,
+            addr,
             params: &a.params,
             key_file: a.signing_key.as_deref(),
             setup_signing_on: &a.setup_signing_on,
@@ -409,10 +455,6 @@ fn services(a: &CommonArgs) -> anyhow::Result<rovbridge::runner::Services> {
         s.tlog = Some(log);
     }
     s.step_log = a.step_log.clone();
-    // A serial device can be unplugged and come back: a link loss, not the end of the run.
-    if matches!(a.gcs, LinkAddr::Serial { .. }) {
-        s.gcs_reopen = Some(a.gcs.clone());
-    }
     Ok(s)
 }
 

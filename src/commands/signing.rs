@@ -17,9 +17,10 @@ use std::sync::Arc;
 pub enum SetupSigningOn {
     /// A serial device (a cable to the ground station, as ArduPilot's USB port).
     Serial,
-    /// A UDP link bound to, or sending to, a loopback address (only this machine reaches it).
+    /// A UDP or TCP link bound to, or going to, a loopback address (only this machine reaches
+    /// it).
     Loopback,
-    /// Any other UDP link: the key would cross a network in the clear.
+    /// Any other UDP or TCP link: the key would cross a network in the clear.
     Network,
 }
 
@@ -28,8 +29,13 @@ impl SetupSigningOn {
     pub fn of(addr: &LinkAddr) -> Self {
         match addr {
             LinkAddr::Serial { .. } => Self::Serial,
-            LinkAddr::UdpIn(a) | LinkAddr::UdpOut(a) if a.ip().is_loopback() => Self::Loopback,
-            LinkAddr::UdpIn(_) | LinkAddr::UdpOut(_) => Self::Network,
+            LinkAddr::UdpIn(a) | LinkAddr::UdpOut(a) | LinkAddr::TcpIn(a) | LinkAddr::TcpOut(a) => {
+                if a.ip().is_loopback() {
+                    Self::Loopback
+                } else {
+                    Self::Network
+                }
+            }
         }
     }
 }
@@ -86,6 +92,25 @@ pub fn secure_gcs(mut gcs: Link, s: GcsSecurity<'_>) -> anyhow::Result<Link> {
         .map_err(|e| anyhow::anyhow!("signing replay state {e}"))?;
     gcs.secure(Arc::new(security));
     Ok(gcs)
+}
+
+/// Puts on `link`, another ground-station link at `addr`, the security layer of `first` (the
+/// one [`secure_gcs`] secured): the same key, replay state and allow-list, but SETUP_SIGNING
+/// obeyed only if this link's own kind is in `setup_signing_on`, and `link_id` in our
+/// signatures. A link may not be trusted more than its kind says because another one is.
+pub fn secure_another(
+    mut link: Link,
+    first: &Link,
+    addr: &LinkAddr,
+    setup_signing_on: &[SetupSigningOn],
+    link_id: u8,
+) -> Link {
+    if let Some(sec) = first.security() {
+        let accept = setup_signing_on.contains(&SetupSigningOn::of(addr));
+        tracing::info!(link = %addr, accept_setup_signing = accept, link_id, "ground-station link security (shared key)");
+        link.secure(Arc::new(sec.for_another_link(accept, link_id)));
+    }
+    link
 }
 
 /// Arguments of `rovbridge signing`.

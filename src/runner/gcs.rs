@@ -1,25 +1,48 @@
-//! The ground-station side: receives, decodes and admits (security layer) every datagram of the
-//! ground-station link, hands the admitted messages to the control side through a bounded
-//! queue, and encodes, signs and sends what the control side says. It runs on the caller's
-//! runtime, never on the control thread: a flood costs this side its time, not the control
-//! loop's.
+//! The ground-station side: serves every ground-station link ([`GcsEndpoint`]). Each link's
+//! receiver runs in a task of its own that reads, decodes and admits (security layer) its
+//! datagrams or bytes and hands each admitted message on through one bounded queue, which the
+//! links take turns to fill (a flood on one link does not starve another's). Here each message
+//! is routed as ArduPilot routes between its channels ([`Router`]): handed to the control side
+//! (bounded queue) when it is for the vehicle or broadcast, forwarded unchanged to the other
+//! links its target was seen on, never back. What the control side says is encoded, signed per
+//! link and sent: telemetry on every link, answers on the links their target was seen on. It
+//! runs on the caller's runtime, never on the control thread: a flood costs this side its time,
+//! not the control loop's.
 //!
 //! Fairness here: telemetry first (the heartbeat and the streams are never behind a flood),
-//! then inbound datagrams and answers in turn (one queued answer after each message taken in),
+//! then inbound messages and answers in turn (one queued answer after each message taken in),
 //! so a flood of requests neither starves the answers to the real station nor the reading of
-//! its datagrams. It also reopens a lost serial device ([`super::Services::gcs_reopen`]),
-//! writes the signing replay state back every [`REPLAY_SAVE_EVERY`], and records the tlog.
+//! its messages. A link lost for good is opened again every [`REOPEN_EVERY`] if it has a
+//! [`GcsEndpoint::reopen`] address (a serial device); the signing replay state is written back
+//! every [`REPLAY_SAVE_EVERY`], and the tlog records every link.
 
-use super::{stop_if_fatal, QueueCounters, REOPEN_EVERY, REPLAY_SAVE_EVERY};
+use super::{QueueCounters, REOPEN_EVERY, REPLAY_SAVE_EVERY};
+use crate::link::routing::{Envelope, Router};
 use crate::link::security::Notice;
 use crate::link::tlog::Tlog;
-use crate::link::{Encoder, Inbound, Link, LinkAddr, LinkError, Security};
+use crate::link::{Encoder, Inbound, Link, LinkAddr, LinkError, LinkRx, LinkTx, Security};
 use crate::vehicle::{COMPONENT_ID, SYSTEM_ID};
 use mavlink::dialects::common::MavMessage;
+use mavlink::Message as _;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
+use std::time::Instant;
 use tokio::sync::mpsc;
-use tokio::time::{Instant, MissedTickBehavior};
+use tokio::task::JoinSet;
+use tokio::time::MissedTickBehavior;
+
+/// Admitted messages of all links waiting to be routed; the links' receivers take turns to
+/// fill it, and wait (each holding at most one message) while it is full.
+const INBOUND_EVENTS: usize = 64;
+
+/// One ground-station link of a run.
+pub struct GcsEndpoint {
+    /// The open link (with its security layer on).
+    pub link: Link,
+    /// Where to open it again when it is lost for good (a serial device unplugged): the run
+    /// goes on without it meanwhile. `None`: such a loss ends the run.
+    pub reopen: Option<LinkAddr>,
+}
 
 /// The ground-station side's queues to and from the control side.
 pub(super) struct Queues {
@@ -32,76 +55,96 @@ pub(super) struct Queues {
 
 /// The ground-station side of a run.
 pub(super) struct GcsSide<'a> {
-    pub link: Link,
+    pub endpoints: Vec<GcsEndpoint>,
     pub queues: Queues,
     pub tlog: Option<&'a Tlog>,
-    /// Where to open the link again when it is lost for good (`None`: the loss ends the run).
-    pub reopen: Option<LinkAddr>,
+    /// The links' security layer (shared state: one of them is enough to save and to ask).
     pub security: Option<Arc<Security>>,
 }
 
+/// What a link's receiver task reports. Nearly every event is a message: it is not boxed.
+#[allow(clippy::large_enum_variant)]
+enum Event {
+    Message(usize, Inbound),
+    /// Lost for good, being opened again.
+    Down(usize, LinkError),
+    /// Open again: its new sending half.
+    Back(usize, LinkTx),
+    /// Lost for good, with no way back: the run ends.
+    Lost(LinkError),
+}
+
 impl GcsSide<'_> {
-    /// Serves the link until it fails for good (never, with [`GcsSide::reopen`]).
+    /// Serves the links until one fails for good (never, for those with a reopen address).
     pub async fn run(mut self) -> Result<(), LinkError> {
         let mut enc = Encoder::new(SYSTEM_ID, COMPONENT_ID);
         let mut replay_save = tokio::time::interval(REPLAY_SAVE_EVERY);
         replay_save.set_missed_tick_behavior(MissedTickBehavior::Delay);
         replay_save.reset();
-        let mut up = true;
-        let mut reopen_tried = Instant::now();
+        let (events_tx, mut events) = mpsc::channel(INBOUND_EVENTS);
+        // Dropped with this future: every receiver task ends with the run.
+        let mut receivers = JoinSet::new();
+        let mut txs = Vec::new();
+        for (i, GcsEndpoint { link, reopen }) in
+            std::mem::take(&mut self.endpoints).into_iter().enumerate()
+        {
+            let security = link.security().cloned();
+            txs.push(Some(link.tx));
+            receivers.spawn(receive(i, link.rx, reopen, security, events_tx.clone()));
+        }
+        drop(events_tx);
+        let mut router = Router::new(SYSTEM_ID, COMPONENT_ID, txs.len(), Instant::now());
         loop {
             tokio::select! {
                 biased;
                 Some(m) = self.queues.telemetry.recv() => {
-                    if up {
-                        self.send(&mut enc, &m);
-                    }
+                    self.send(&mut enc, &m, &txs, (0..txs.len()).collect());
                 }
                 _ = replay_save.tick() => {
                     if let Some(sec) = self.security.clone() {
                         tokio::task::spawn_blocking(move || save_replay_state(&sec));
                     }
                 }
-                m = self.link.rx.recv(), if up => match m {
-                    Ok(m) => {
-                        self.take_in(m);
+                Some(ev) = events.recv() => match ev {
+                    Event::Message(i, m) => {
+                        self.take_in(&mut router, &txs, i, m);
                         if let Ok(a) = self.queues.answers.try_recv() {
-                            self.send(&mut enc, &a);
+                            self.answer(&mut enc, &a, &txs, &router);
                         }
                     }
-                    Err(e) if e.is_fatal() && self.reopen.is_some() => {
-                        tracing::error!(cause = %e, "ground-station link lost: controlling on, reopening it");
-                        up = false;
-                        reopen_tried = Instant::now();
+                    Event::Down(i, e) => {
+                        tracing::error!(cause = %e, link = i, "ground-station link lost: controlling on, reopening it");
+                        txs[i] = None;
                     }
-                    Err(e) => stop_if_fatal(e)?,
+                    Event::Back(i, tx) => txs[i] = Some(tx),
+                    Event::Lost(e) => return Err(e),
                 },
-                Some(a) = self.queues.answers.recv() => {
-                    if up {
-                        self.send(&mut enc, &a);
-                    }
-                }
-                _ = tokio::time::sleep_until(reopen_tried + REOPEN_EVERY), if !up => {
-                    reopen_tried = Instant::now();
-                    if let Some(addr) = &self.reopen {
-                        if let Some(link) = reopen(addr, &self.security).await {
-                            self.link = link;
-                            up = true;
-                        }
-                    }
-                }
+                Some(a) = self.queues.answers.recv() => self.answer(&mut enc, &a, &txs, &router),
             }
             self.pass_notices();
         }
     }
 
-    /// One admitted message: recorded, passed on to the control side (dropped and counted
-    /// when its queue is full), and whatever the security layer has to say with it.
-    fn take_in(&mut self, m: Inbound) {
+    /// One admitted message from link `from`: recorded, routed (forwarded to other links
+    /// unchanged, dropped and counted beyond their forwarding budget), and passed on to the
+    /// control side if it is for the vehicle (dropped and counted when its queue is full).
+    fn take_in(&mut self, router: &mut Router, txs: &[Option<LinkTx>], from: usize, m: Inbound) {
         if let Some(log) = self.tlog {
             log.record(&m.frame);
         }
-        if self.queues.to_control.try_send(m).is_err() {
+        let d = router.route(from, &envelope(&m), Instant::now());
+        for i in d.forward {
+            if let Some(tx) = &txs[i] {
+                tx.forward_frame(&m.frame);
+            }
+        }
+        if !d.over_budget.is_empty() {
+            self.queues
+                .counters
+                .forward_dropped
+                .fetch_add(d.over_budget.len() as u64, Ordering::Relaxed);
+        }
+        if d.local && self.queues.to_control.try_send(m).is_err() {
             self.queues
                 .counters
                 .inbound_dropped
@@ -119,16 +162,82 @@ impl GcsSide<'_> {
         }
     }
 
-    fn send(&self, enc: &mut Encoder, m: &MavMessage) {
+    /// An answer goes where the station it is addressed to was seen (every link if nowhere).
+    fn answer(&self, enc: &mut Encoder, m: &MavMessage, txs: &[Option<LinkTx>], r: &Router) {
+        let links = r.answer_links(m.target_system_id(), Instant::now());
+        self.send(enc, m, txs, links);
+    }
+
+    /// Encodes `m` once and sends it on `links`, signed by each link's layer.
+    fn send(&self, enc: &mut Encoder, m: &MavMessage, txs: &[Option<LinkTx>], links: Vec<usize>) {
         let frame = enc.encode(m);
-        // Logged as it went on the wire: after signing.
-        if let (Some(log), Some(wire)) = (self.tlog, self.link.tx.send_frame(&frame)) {
-            log.record(&wire);
+        let mut logged = false;
+        for tx in links.into_iter().filter_map(|i| txs[i].as_ref()) {
+            let wire = tx.send_frame(&frame);
+            // Logged once, as it went on the wire: after signing.
+            if let (Some(log), Some(wire), false) = (self.tlog, wire, logged) {
+                log.record(&wire);
+                logged = true;
+            }
         }
     }
 }
 
-/// Opens the ground-station link at `addr` again, with the security layer it had.
+/// What the router needs to know of a message.
+fn envelope(m: &Inbound) -> Envelope {
+    Envelope {
+        // A frame carries one byte; the header's wider field never holds more.
+        system_id: u8::try_from(m.header.system_id).unwrap_or(0),
+        component_id: m.header.component_id,
+        target_system: m.message.target_system_id(),
+        target_component: m.message.target_component_id(),
+        heartbeat: matches!(m.message, MavMessage::HEARTBEAT(_)),
+        link_local: matches!(m.message, MavMessage::RADIO_STATUS(_)),
+        len: m.frame.len(),
+    }
+}
+
+/// Link `i`'s receiver: hands every admitted message on (waiting its turn while the queue is
+/// full), logs transient errors, and reopens the link when it is lost for good if it can.
+async fn receive(
+    i: usize,
+    mut rx: LinkRx,
+    reopen_at: Option<LinkAddr>,
+    security: Option<Arc<Security>>,
+    events: mpsc::Sender<Event>,
+) {
+    loop {
+        match rx.recv().await {
+            Ok(m) => {
+                if events.send(Event::Message(i, m)).await.is_err() {
+                    return;
+                }
+            }
+            Err(e) if e.is_fatal() => {
+                let Some(addr) = &reopen_at else {
+                    let _ = events.send(Event::Lost(e)).await;
+                    return;
+                };
+                if events.send(Event::Down(i, e)).await.is_err() {
+                    return;
+                }
+                let link = loop {
+                    tokio::time::sleep(REOPEN_EVERY).await;
+                    if let Some(link) = reopen(addr, &security).await {
+                        break link;
+                    }
+                };
+                rx = link.rx;
+                if events.send(Event::Back(i, link.tx)).await.is_err() {
+                    return;
+                }
+            }
+            Err(e) => tracing::warn!(cause = %e, link = i, "link error"),
+        }
+    }
+}
+
+/// Opens a ground-station link at `addr` again, with the security layer it had.
 async fn reopen(addr: &LinkAddr, security: &Option<Arc<Security>>) -> Option<Link> {
     match Link::open(addr).await {
         Ok(mut link) => {

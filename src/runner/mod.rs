@@ -5,9 +5,10 @@
 //!   thread of its own with a runtime of its own. A state sample is handed to the vehicle at
 //!   once, after every plant message already queued, and answered by one control step
 //!   ([`Vehicle::step`]) from the newest sample, sent in the same wake-up;
-//! - the **ground-station side** ([`gcs`]): the ground-station link on the caller's runtime. It
+//! - the **ground-station side** ([`gcs`]): the ground-station links ([`GcsEndpoint`], any
+//!   number, routed between as ArduPilot does) on the caller's runtime. It
 //!   reads, decodes and admits (security layer) every datagram, passes only admitted messages
-//!   on through a bounded queue ([`GCS_INBOUND_QUEUE`]), and encodes, signs and sends what the
+//!   for the vehicle on through a bounded queue ([`GCS_INBOUND_QUEUE`]), and encodes, signs and sends what the
 //!   vehicle says, telemetry before answers, each in a bounded queue of its own
 //!   ([`TELEMETRY_QUEUE`], [`ANSWER_QUEUE`]). Full queues drop and count
 //!   ([`QueueCounters`]) instead of waiting.
@@ -26,6 +27,7 @@ mod control;
 mod gcs;
 mod step_log;
 
+pub use gcs::GcsEndpoint;
 pub use step_log::StepLog;
 
 use crate::certificate::certify;
@@ -76,7 +78,8 @@ pub struct Services {
     pub armed: watch::Sender<bool>,
     /// Where to reopen the ground-station link when it is lost for good (a serial device
     /// unplugged): the run goes on without it, the GCS failsafe runs, and the device is opened
-    /// again every [`REOPEN_EVERY`] until it is back. `None`: such a loss ends the run.
+    /// again every [`REOPEN_EVERY`] until it is back. `None`: such a loss ends the run. For
+    /// [`run_with`]'s one link; [`run_endpoints`] takes it per link ([`GcsEndpoint::reopen`]).
     pub gcs_reopen: Option<crate::link::LinkAddr>,
     /// The translator for a vehicle that does not speak the plant-link contract (ArduSub);
     /// `None`: the contract.
@@ -165,9 +168,28 @@ pub async fn run_with(
     vehicle: Vehicle,
     gcs: Link,
     plant: Link,
+    mut services: Services,
+    shutdown: impl Future<Output = ()>,
+) -> Result<(), LinkError> {
+    let gcs = GcsEndpoint {
+        link: gcs,
+        reopen: services.gcs_reopen.take(),
+    };
+    run_endpoints(vehicle, vec![gcs], plant, services, shutdown).await
+}
+
+/// Runs as [`run_with`] on several ground-station links, each reopened when lost as its
+/// [`GcsEndpoint::reopen`] says ([`Services::gcs_reopen`] is not used).
+pub async fn run_endpoints(
+    vehicle: Vehicle,
+    gcs: Vec<GcsEndpoint>,
+    plant: Link,
     services: Services,
     shutdown: impl Future<Output = ()>,
 ) -> Result<(), LinkError> {
+    if gcs.is_empty() {
+        return Err(LinkError::BadAddress("no ground-station link".into()));
+    }
     let Services {
         certifier,
         params_file,
@@ -175,13 +197,13 @@ pub async fn run_with(
         step_log,
         allow_list,
         armed,
-        gcs_reopen,
+        gcs_reopen: _,
         plant_protocol,
         sim_clock,
     } = services;
     allow_list.send_replace(vehicle.allowed_gcs().cloned());
     armed.send_replace(vehicle.is_armed());
-    let security = gcs.security().cloned();
+    let security = gcs[0].link.security().cloned();
     let counters = Arc::new(QueueCounters::default());
     let (to_control, messages) = mpsc::channel(GCS_INBOUND_QUEUE);
     let (notices_tx, notices) = mpsc::unbounded_channel();
@@ -213,7 +235,7 @@ pub async fn run_with(
         source,
     })?;
     let gcs_side = gcs::GcsSide {
-        link: gcs,
+        endpoints: gcs,
         queues: gcs::Queues {
             to_control,
             notices: notices_tx,
@@ -222,7 +244,6 @@ pub async fn run_with(
             counters: counters.clone(),
         },
         tlog: tlog.as_ref(),
-        reopen: gcs_reopen,
         security: security.clone(),
     };
     let lost = || LinkError::Closed("control thread".into());
@@ -272,22 +293,27 @@ pub struct QueueCounters {
     pub telemetry_dropped: AtomicU64,
     /// Answers not sent.
     pub answers_dropped: AtomicU64,
+    /// Messages not forwarded to another ground-station link: its forwarding budget was spent
+    /// ([`crate::link::routing::FORWARD_BYTES_PER_S`]).
+    pub forward_dropped: AtomicU64,
 }
 
 impl QueueCounters {
     /// Logs what was dropped, if anything (at the end of a run).
     fn log(&self) {
         let get = |c: &AtomicU64| c.load(Ordering::Relaxed);
-        let (i, t, a) = (
+        let (i, t, a, f) = (
             get(&self.inbound_dropped),
             get(&self.telemetry_dropped),
             get(&self.answers_dropped),
+            get(&self.forward_dropped),
         );
-        if i + t + a > 0 {
+        if i + t + a + f > 0 {
             tracing::warn!(
                 inbound = i,
                 telemetry = t,
                 answers = a,
+                forwarded = f,
                 "messages dropped between the ground-station and the control side (queues full)"
             );
         }

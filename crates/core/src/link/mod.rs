@@ -1,16 +1,21 @@
-//! I/O: MAVLink links over UDP or serial, with rust-mavlink's address grammar.
+//! I/O: MAVLink links over UDP, TCP or serial, with rust-mavlink's address grammar.
 //!
 //! `udpin:HOST:PORT` listens and answers the peers heard recently: a peer whose heartbeat
 //! passed the security layer is kept, the others share a small pool ([`peers`]),
-//! `udpout:HOST:PORT` sends to a fixed peer, `serial:PORT:BAUD` opens a serial device. Framing
+//! `udpout:HOST:PORT` sends to a fixed peer, `tcpin:HOST:PORT` serves several TCP clients,
+//! `tcpout:HOST:PORT` connects (and connects again) to one ([`tcp`]), `serial:PORT:BAUD` opens
+//! a serial device. Several ground-station links are routed between as ArduPilot does
+//! ([`routing`]). Framing
 //! and CRC checks are rust-mavlink's. A link may carry a [`Security`] layer ([`Link::secure`]):
 //! MAVLink 2 signing and a ground-station allow-list, applied here so that the vehicle only
 //! ever sees admitted messages and every frame sent is signed (see [`security`]).
 
 mod codec;
 pub mod peers;
+pub mod routing;
 pub mod security;
 mod serial;
+pub mod tcp;
 pub mod tlog;
 mod udp;
 
@@ -38,6 +43,10 @@ pub enum LinkAddr {
     UdpIn(SocketAddr),
     /// `udpout:HOST:PORT`: send to this peer from an ephemeral port.
     UdpOut(SocketAddr),
+    /// `tcpin:HOST:PORT`: listen here and serve every client that connects.
+    TcpIn(SocketAddr),
+    /// `tcpout:HOST:PORT`: connect to this peer, and again whenever it goes.
+    TcpOut(SocketAddr),
     /// `serial:PORT:BAUD`.
     Serial {
         /// Device path, e.g. `/dev/ttyUSB0`.
@@ -52,7 +61,7 @@ pub enum LinkAddr {
 pub enum LinkError {
     /// The address string is not in the grammar.
     #[error(
-        "bad link address `{0}`: expected udpin:HOST:PORT, udpout:HOST:PORT or serial:PORT:BAUD"
+        "bad link address `{0}`: expected udpin:HOST:PORT, udpout:HOST:PORT, tcpin:HOST:PORT, tcpout:HOST:PORT or serial:PORT:BAUD"
     )]
     BadAddress(String),
     /// Opening or using a UDP link failed; the socket stays usable (transient).
@@ -102,6 +111,14 @@ impl FromStr for LinkAddr {
                     Self::UdpOut(addr)
                 })
             }
+            "tcpin" | "tcpout" => {
+                let addr = resolve(rest).ok_or_else(bad)?;
+                Ok(if scheme == "tcpin" {
+                    Self::TcpIn(addr)
+                } else {
+                    Self::TcpOut(addr)
+                })
+            }
             "serial" => {
                 let (port, baud) = rest.rsplit_once(':').ok_or_else(bad)?;
                 let baud = baud.parse().map_err(|_| bad())?;
@@ -129,6 +146,8 @@ impl fmt::Display for LinkAddr {
         match self {
             Self::UdpIn(a) => write!(f, "udpin:{a}"),
             Self::UdpOut(a) => write!(f, "udpout:{a}"),
+            Self::TcpIn(a) => write!(f, "tcpin:{a}"),
+            Self::TcpOut(a) => write!(f, "tcpout:{a}"),
             Self::Serial { port, baud } => write!(f, "serial:{port}:{baud}"),
         }
     }
@@ -202,6 +221,7 @@ pub struct LinkTx {
 #[derive(Clone)]
 enum TxKind {
     Udp(Arc<udp::UdpTx>),
+    Tcp(tcp::TcpTx),
     Serial(serial::SerialTx),
 }
 
@@ -214,6 +234,7 @@ pub struct LinkRx {
 
 enum RxKind {
     Udp(udp::UdpRx),
+    Tcp(tcp::TcpRx),
     Serial(serial::SerialRx),
 }
 
@@ -246,15 +267,34 @@ impl LinkTx {
                 }
             },
         };
+        self.send_raw(&bytes);
+        Some(bytes)
+    }
+
+    /// Sends a frame another station sent, unchanged (its own signature, if any, kept; never
+    /// re-signed as ours): routing between links ([`routing`]). Errors are counted.
+    pub fn forward_frame(&self, frame: &[u8]) {
+        self.send_raw(frame);
+    }
+
+    fn send_raw(&self, bytes: &[u8]) {
         let result = match &self.inner {
-            TxKind::Udp(u) => u.send(&bytes),
-            TxKind::Serial(s) => s.send(&bytes),
+            TxKind::Udp(u) => u.send(bytes),
+            TxKind::Tcp(t) => t.send(bytes),
+            TxKind::Serial(s) => s.send(bytes),
         };
         match result {
             Ok(()) => LinkStats::add(&self.stats.sent, 1),
             Err(_) => LinkStats::add(&self.stats.send_errors, 1),
         }
-        Some(bytes)
+    }
+
+    /// The clients connected to a TCP link (`None`: not a TCP link).
+    pub fn tcp_clients(&self) -> Option<usize> {
+        match &self.inner {
+            TxKind::Tcp(t) => Some(t.clients()),
+            _ => None,
+        }
     }
 }
 
@@ -270,6 +310,7 @@ impl LinkRx {
             }
             let m = match &mut self.inner {
                 RxKind::Udp(u) => u.recv().await?,
+                RxKind::Tcp(t) => t.recv().await?,
                 RxKind::Serial(s) => s.recv().await?,
             };
             self.since_yield += 1;
@@ -305,7 +346,7 @@ impl LinkRx {
                 addr: u.name().to_string(),
                 source,
             }),
-            RxKind::Serial(_) => Ok(()),
+            RxKind::Tcp(_) | RxKind::Serial(_) => Ok(()),
         }
     }
 
@@ -315,7 +356,7 @@ impl LinkRx {
     pub fn arrival(&self) -> Option<std::time::SystemTime> {
         match &self.inner {
             RxKind::Udp(u) => u.arrival,
-            RxKind::Serial(_) => None,
+            RxKind::Tcp(_) | RxKind::Serial(_) => None,
         }
     }
 }
@@ -326,6 +367,8 @@ impl Link {
         match addr {
             LinkAddr::UdpIn(a) => udp::open_in(*a).await,
             LinkAddr::UdpOut(a) => udp::open_out(*a).await,
+            LinkAddr::TcpIn(a) => tcp::open_in(*a).await,
+            LinkAddr::TcpOut(a) => Ok(tcp::open_out(*a)),
             LinkAddr::Serial { port, baud } => serial::open(port, *baud),
         }
     }
@@ -360,7 +403,7 @@ impl Link {
     pub fn fixed_peer(&self) -> Option<SocketAddr> {
         match &self.tx.inner {
             TxKind::Udp(u) => u.fixed(),
-            TxKind::Serial(_) => None,
+            TxKind::Tcp(_) | TxKind::Serial(_) => None,
         }
     }
 

@@ -3,12 +3,13 @@
 //! One file describes a vehicle and how it is flown: the Fossen model (`[vehicle]`), the thrusters
 //! (`[[thrusters]]`), the PD law (`[control]`), the delay bounds of Assumption 1 (`[delay]`), the
 //! certificate settings, the SITL and its link model, failsafes, streams and the ground-station
-//! allow-list (`[security]`), and the optional default origin (`[origin]`). Every section denies unknown fields, and [`Params::validate`]
+//! allow-list (`[security]`), the optional default origin (`[origin]`) and ground-station links (`[endpoints]`). Every section denies unknown fields, and [`Params::validate`]
 //! names the field that is wrong.
 
 mod certificate;
 mod control;
 mod delay_spec;
+mod endpoints;
 mod error;
 mod link;
 mod origin;
@@ -18,6 +19,7 @@ mod vehicle;
 pub use crate::axis::AXIS_NAMES;
 pub use certificate::{CertificateParams, CoupledMode, Formulation, PlantOverride};
 pub use control::{AttitudeParams, ControlParams, DelayBounds};
+pub use endpoints::EndpointParams;
 pub use error::ParamsError;
 pub(crate) use error::{finite, in_range, non_negative, positive};
 pub use origin::{OriginParams, PositionFix};
@@ -65,6 +67,9 @@ pub struct Params {
     /// position, which is never unsafe).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub origin: Option<OriginParams>,
+    /// The ground-station links when the command line names none (optional).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub endpoints: Option<EndpointParams>,
 }
 
 impl Params {
@@ -117,6 +122,9 @@ impl Params {
         self.security.validate()?;
         if let Some(o) = &self.origin {
             o.validate()?;
+        }
+        if let Some(e) = &self.endpoints {
+            e.validate()?;
         }
         let model = self.model()?;
         self.certificate

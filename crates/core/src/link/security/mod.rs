@@ -81,7 +81,7 @@ use std::borrow::Cow;
 use std::collections::BTreeSet;
 use std::fmt;
 use std::path::PathBuf;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::watch;
 
@@ -262,7 +262,9 @@ pub struct Security {
     link_id: u8,
     key_file: Option<PathBuf>,
     replay_file: Option<PathBuf>,
-    state: Mutex<State>,
+    /// Key, replay state, limits and counters: shared with the layers of the vehicle's other
+    /// ground-station links ([`Security::for_another_link`]).
+    state: Arc<Mutex<State>>,
 }
 
 impl fmt::Debug for Security {
@@ -285,7 +287,7 @@ impl Security {
             link_id: config.link_id,
             key_file: config.key_file,
             replay_file: config.replay_file,
-            state: Mutex::new(State {
+            state: Arc::new(Mutex::new(State {
                 key: config.key.filter(|k| !k.is_zero()),
                 replay: Replay::new(),
                 lists: ListLimiter::default(),
@@ -294,7 +296,24 @@ impl Security {
                 suppressed: 0,
                 notices: Vec::new(),
                 last_notice: None,
-            }),
+            })),
+        }
+    }
+
+    /// The layer of another ground-station link of the same vehicle: the same key, replay
+    /// state, list limits, counters, allow-list and armed state (one key per vehicle, as
+    /// ArduPilot has), but its own trust for SETUP_SIGNING (by the link's kind) and its own
+    /// link id in our signatures.
+    pub fn for_another_link(&self, accept_setup_signing: bool, link_id: u8) -> Self {
+        Self {
+            allowed_gcs: self.allowed_gcs.clone(),
+            accept_setup_signing,
+            armed: self.armed.clone(),
+            system_id: self.system_id,
+            link_id,
+            key_file: self.key_file.clone(),
+            replay_file: self.replay_file.clone(),
+            state: self.state.clone(),
         }
     }
 
