@@ -131,10 +131,15 @@ impl Shared {
             id
         };
         tracing::info!(link = %self.name, %peer, "TCP client connected");
-        let write = tokio::spawn(write_task(writer, rx_queue, self.stats.clone()));
+        // Ends the writer (and closes the connection) however this ends: the client left, or
+        // the link was dropped.
+        let _writer = AbortOnDrop(tokio::spawn(write_task(
+            writer,
+            rx_queue,
+            self.stats.clone(),
+        )));
         self.read(reader).await;
         lock(&self.clients).queues.retain(|(i, _)| *i != id);
-        write.abort();
         tracing::info!(link = %self.name, %peer, "TCP client left");
     }
 
@@ -160,6 +165,14 @@ impl Shared {
 
     fn client_count(&self) -> usize {
         lock(&self.clients).queues.len()
+    }
+}
+
+struct AbortOnDrop(tokio::task::JoinHandle<()>);
+
+impl Drop for AbortOnDrop {
+    fn drop(&mut self) {
+        self.0.abort();
     }
 }
 
