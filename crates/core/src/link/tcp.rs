@@ -270,3 +270,52 @@ pub(super) fn open_out(peer: SocketAddr) -> Link {
         tokio::spawn(connect_loop(peer, shared))
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::LinkAddr;
+    use super::*;
+
+    #[test]
+    fn tcp_addresses_parse_and_print_back() {
+        for s in ["tcpin:127.0.0.1:5760", "tcpout:127.0.0.1:14550"] {
+            let a: LinkAddr = s.parse().unwrap();
+            assert_eq!(a.to_string(), s);
+        }
+        assert!("tcpin:nowhere".parse::<LinkAddr>().is_err());
+        assert!("tcp:127.0.0.1:5760".parse::<LinkAddr>().is_err());
+    }
+
+    #[tokio::test]
+    async fn a_client_beyond_the_limit_is_closed_and_the_others_are_served() {
+        let link = open_in("127.0.0.1:0".parse().unwrap()).await.unwrap();
+        let addr: SocketAddr = link.local.parse().unwrap();
+        let mut clients = Vec::new();
+        for _ in 0..MAX_CLIENTS {
+            clients.push(TcpStream::connect(addr).await.unwrap());
+        }
+        while link.tx.tcp_clients() != Some(MAX_CLIENTS) {
+            tokio::time::sleep(Duration::from_millis(10)).await;
+        }
+        let mut extra = TcpStream::connect(addr).await.unwrap();
+        let mut buf = [0u8; 16];
+        let n = tokio::time::timeout(Duration::from_secs(5), {
+            use tokio::io::AsyncReadExt;
+            extra.read(&mut buf)
+        })
+        .await
+        .expect("closed at once")
+        .unwrap_or(0);
+        assert_eq!(n, 0, "the extra client is closed");
+        assert_eq!(link.tx.tcp_clients(), Some(MAX_CLIENTS));
+        // One leaves: its place is free again.
+        drop(clients.pop());
+        while link.tx.tcp_clients() != Some(MAX_CLIENTS - 1) {
+            tokio::time::sleep(Duration::from_millis(10)).await;
+        }
+        let _again = TcpStream::connect(addr).await.unwrap();
+        while link.tx.tcp_clients() != Some(MAX_CLIENTS) {
+            tokio::time::sleep(Duration::from_millis(10)).await;
+        }
+    }
+}

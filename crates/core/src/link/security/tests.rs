@@ -390,3 +390,40 @@ fn allow_list_drops_changes_from_others_but_not_reads() {
     assert_eq!(sec.admit(&inbound(&ours.encode(&arm()))), Verdict::Admit);
     assert_eq!(sec.counters().not_allowed, 1);
 }
+
+/// Several ground-station links: one key for the vehicle (set on the trusted link, in force
+/// on the other at once, unsigned changes refused there too), but SETUP_SIGNING obeyed only
+/// on the link whose own kind is trusted, and each link's signatures carry its own link id.
+#[test]
+fn another_links_layer_shares_the_key_but_not_the_trust_for_setup_signing() {
+    let serial = trusting();
+    let network = serial.for_another_link(false, 1);
+    let mut plain = Encoder::new(255, 190);
+    assert_eq!(
+        network.admit(&inbound(&plain.encode(&setup_signing(KEY)))),
+        Verdict::Refused(Refusal::SetupSigning),
+        "not obeyed on an untrusted link because another link is trusted"
+    );
+    assert!(!network.is_signing() && !serial.is_signing());
+    assert_eq!(
+        serial.admit(&inbound(&plain.encode(&setup_signing(KEY)))),
+        Verdict::Consumed
+    );
+    assert!(network.is_signing(), "one key for every link");
+    assert_eq!(
+        network.admit(&inbound(&plain.encode(&arm()))),
+        Verdict::Refused(Refusal::Unsigned)
+    );
+    assert_eq!(
+        network.admit(&inbound(&signed_encoder(KEY).encode(&arm()))),
+        Verdict::Admit
+    );
+    let out = Encoder::new(1, 1).encode(&arm());
+    let signed = network.outgoing(&out).expect("signed");
+    let raw = inbound(&signed);
+    assert_eq!(
+        raw.frame[raw.frame.len() - 13],
+        1,
+        "link id 1 in the signature"
+    );
+}
