@@ -15,6 +15,8 @@
 //! 4. The coupled certificate where it holds (a near-isotropic BlueROV2 variant): 100 full
 //!    6-DOF flights with the coupled functional evaluated along each, which never rises, and
 //!    positive controls with the delay above d2 that the same monitor flags.
+//! 5. The same for the coupled-envelope file of the real BlueROV2 (`bluerov2-coupled.toml`):
+//!    100 flights with heading changes, V never rising; positive controls flagged.
 
 use nalgebra::{Matrix3, Vector3, Vector6};
 use rand::rngs::SmallRng;
@@ -534,18 +536,36 @@ fn fly_6dof_recorded(
     rec
 }
 
-/// The `coupled` certificate of the near-isotropic vehicle, falsified on the full 6-DOF SITL
-/// plant with its functional V evaluated every 10 ms (the vehicle's true world-frame inertia):
-/// 100 flights to targets up to 3 m away at random headings and yaw targets, initial speed and
-/// yaw rate inside the certificate's energy and yaw-rate bounds, constant-worst and random
-/// delays inside the bounds. Every flight converges, stays below 85 degrees of tilt, and V never
-/// rises beyond 1e-6 of V(0). Positive control: the same monitor flags flights with the delay
-/// at 3 d2.
-#[test]
-fn coupled_certificate_holds_on_the_6dof_sitl_for_a_near_isotropic_vehicle() {
-    let p = near_isotropic();
-    let plants = rovbridge::certificate::axis_plants(&p).unwrap();
-    let cert = rovbridge::certificate::certify_coupled(&p, &plants)
+/// What [`falsify_coupled`] found.
+struct CoupledFalsification {
+    /// Largest rise of V between evaluations, as a fraction of V(0), over the flights inside
+    /// the assumptions.
+    worst_rise: f64,
+    /// Largest |roll| or |pitch| (rad) over those flights.
+    tilt: f64,
+    /// Largest final error (m or rad) over those flights.
+    error: f64,
+    /// Positive controls (delay 3 d2) whose V rose by more than 1e-4 of V(0).
+    flagged: usize,
+}
+
+/// Flies `n` full 6-DOF flights of `p`'s vehicle under its coupled certificate (which must
+/// hold) and `controls` flights with the delay at 3 d2, the coupled functional V evaluated
+/// every 10 ms along each (the vehicle's true world-frame inertia). Targets up to `reach` m
+/// away at random headings and yaw targets, initial speed and yaw rate inside the
+/// certificate's energy and yaw-rate bounds, constant-worst and random delays inside the bounds,
+/// at most `seconds` each. Asserts that every flight inside the assumptions converges, stays
+/// below 85 degrees of tilt and that V never rises by more than `tol` of V(0).
+fn falsify_coupled(
+    p: &Params,
+    seed: u64,
+    (n, controls): (usize, usize),
+    reach: f64,
+    seconds: f64,
+    tol: f64,
+) -> CoupledFalsification {
+    let plants = rovbridge::certificate::axis_plants(p).unwrap();
+    let cert = rovbridge::certificate::certify_coupled(p, &plants)
         .unwrap()
         .expect("a vehicle model");
     assert!(cert.certified, "{:?}", cert.status);
@@ -553,15 +573,22 @@ fn coupled_certificate_holds_on_the_6dof_sitl_for_a_near_isotropic_vehicle() {
     let sol = rovbridge::certificate::coupled::extract(data, cert.raw.as_ref().unwrap());
     let pl = &data.plant;
     let d = p.delay;
-    let mut rng = SmallRng::seed_from_u64(11);
-    let (n, controls) = (100, 5);
-    let mut worst = f64::NEG_INFINITY;
-    let mut flagged = 0;
+    let mut rng = SmallRng::seed_from_u64(seed);
+    let mut out = CoupledFalsification {
+        worst_rise: f64::NEG_INFINITY,
+        tilt: 0.0,
+        error: 0.0,
+        flagged: 0,
+    };
     for k in 0..n + controls {
         let psi0 = rng.gen_range(-std::f64::consts::PI..std::f64::consts::PI);
         let eta0 = Vector6::new(0.0, 0.0, 5.0, 0.0, 0.0, psi0);
         let tgt = Target {
-            position: Vector3::new(rng.gen_range(-3.0..3.0), rng.gen_range(-3.0..3.0), 5.0),
+            position: Vector3::new(
+                rng.gen_range(-reach..reach),
+                rng.gen_range(-reach..reach),
+                5.0,
+            ),
             yaw: rng.gen_range(-3.0..3.0),
         };
         // H(0) <= H* and |r(0)| <= r_b, with room to spare.
@@ -577,18 +604,18 @@ fn coupled_certificate_holds_on_the_6dof_sitl_for_a_near_isotropic_vehicle() {
         let mut rate = 0.0;
         let control = k >= n;
         let profile = if control {
-            Profile::build(30.0, 0.0, 3.0 * d.d2, 3.0 * d.d2, |_, _| 0.0)
+            Profile::build(seconds, 0.0, 3.0 * d.d2, 3.0 * d.d2, |_, _| 0.0)
         } else if k % 2 == 0 {
-            Profile::build(30.0, 0.0, d.d2, d.d2, move |_, _| {
+            Profile::build(seconds, 0.0, d.d2, d.d2, move |_, _| {
                 if r.gen_bool(0.01) {
                     rate = r.gen_range(d.mu1..d.mu2);
                 }
                 rate
             })
         } else {
-            Profile::build(30.0, 0.0, d.d2, d.d2, |_, _| 0.0)
+            Profile::build(seconds, 0.0, d.d2, d.d2, |_, _| 0.0)
         };
-        let rec = fly_6dof_recorded(&p, eta0, nu0, tgt, 30.0, &profile);
+        let rec = fly_6dof_recorded(p, eta0, nu0, tgt, seconds, &profile);
         let runs = &rec.runs;
         let n2 = (3.0 * d.d2 / runs[0].h).round() as usize;
         let v_at = |i: usize| {
@@ -604,26 +631,65 @@ fn coupled_certificate_holds_on_the_6dof_sitl_for_a_near_isotropic_vehicle() {
             i += 10;
         }
         if control {
-            flagged += usize::from(rise > 1e-4);
+            out.flagged += usize::from(rise > 1e-4);
             continue;
         }
         check_profile(&profile, 0.0, d.d2, d.mu1, d.mu2);
-        assert!(
-            rec.error[..3].iter().all(|x| x.abs() < 0.02) && rec.error[3].abs() < 0.02,
-            "flight {k}: final error {:?}",
-            rec.error
-        );
+        let error = rec.error.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        assert!(error < 0.02, "flight {k}: final error {:?}", rec.error);
         assert!(
             rec.tilt < 85f64.to_radians(),
             "flight {k} tilted {:.1} deg: outside the level assumption",
             rec.tilt.to_degrees()
         );
-        assert!(rise <= 1e-6, "flight {k}: V rose by {rise:.3e} of V(0)");
-        worst = worst.max(rise);
+        assert!(rise <= tol, "flight {k}: V rose by {rise:.3e} of V(0)");
+        out.worst_rise = out.worst_rise.max(rise);
+        out.tilt = out.tilt.max(rec.tilt);
+        out.error = out.error.max(error);
     }
+    out
+}
+
+/// The `coupled` certificate of the near-isotropic vehicle, falsified on the full 6-DOF SITL
+/// plant: 100 flights to targets up to 3 m away and 5 positive controls ([`falsify_coupled`]).
+#[test]
+fn coupled_certificate_holds_on_the_6dof_sitl_for_a_near_isotropic_vehicle() {
+    let out = falsify_coupled(&near_isotropic(), 11, (100, 5), 3.0, 30.0, 1e-6);
     println!(
-        "{n} coupled 6-DOF flights converged, largest rise of V {worst:.3e} of V(0); delay 3 d2: \
-         {flagged} of {controls} flagged"
+        "100 coupled 6-DOF flights converged, largest rise of V {:.3e} of V(0); delay 3 d2: \
+         {} of 5 flagged",
+        out.worst_rise, out.flagged
     );
-    assert!(flagged > 0, "no positive control flagged");
+    assert!(out.flagged > 0, "no positive control flagged");
+}
+
+/// The coupled-envelope file (`params/bluerov2-coupled.toml`: the real BlueROV2, m_u = 17.0
+/// and m_v = 24.2 kg, with the x-y-yaw box `certify --coupled --envelope` finds, and the
+/// attitude stabiliser on roll), falsified on the full 6-DOF SITL plant: 100 flights to targets
+/// up to 2 m away with heading changes up to 3 rad, delays inside the bounds, the coupled V
+/// evaluated along each never rising by more than 1e-6 of V(0); 5 positive controls at 3 d2,
+/// flagged by the same monitor.
+#[test]
+fn coupled_envelope_file_flights_never_raise_the_coupled_functional() {
+    let p = Params::load(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/params/bluerov2-coupled.toml"
+    ))
+    .unwrap();
+    let out = falsify_coupled(&p, 12, (100, 5), 2.0, 60.0, 1e-6);
+    println!(
+        "100 flights of bluerov2-coupled.toml converged (largest final error {:.4}), largest \
+         |roll|/|pitch| {:.2} deg, largest rise of V {:.3e} of V(0); delay 3 d2: {} of 5 \
+         flagged",
+        out.error,
+        out.tilt.to_degrees(),
+        out.worst_rise,
+        out.flagged
+    );
+    assert!(
+        out.tilt < 15f64.to_radians(),
+        "{:.1} deg",
+        out.tilt.to_degrees()
+    );
+    assert!(out.flagged > 0, "no positive control flagged");
 }
