@@ -241,9 +241,7 @@ async fn rovbridge_sim_flies_the_acceptance_target_level_near_d2() {
 /// The Heavy (issue 11: "full-thrust surge on the Heavy stays within 10 degrees"), through the
 /// bridge: its certificate holds (sway, roll and yaw linear damping from Wu 2018 where von
 /// Benzon give 0, see the file), its derived box is full thrust, and the stabiliser holds roll
-/// and pitch on the way. (Surging, swaying and heaving at once at full thrust, e.g. to
-/// (12, -4, +1) m with a turn, it rolls to about 18 degrees: the Munk roll moment of sway and
-/// heave against the stabiliser's 1 N m/rad; docs/level-flight.md.)
+/// and pitch on the way. (Surging, swaying and heaving at once: the next test.)
 #[test]
 fn heavy_is_certified_and_flies_level_at_full_thrust_through_the_bridge() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("params/bluerov2-heavy.toml");
@@ -252,6 +250,7 @@ fn heavy_is_certified_and_flies_level_at_full_thrust_through_the_bridge() {
     p.link.delay = "const:90".parse::<DelaySpec>().unwrap();
     let model = p.model().unwrap();
     let sat = p.control.saturation_box(&model);
+    println!("Heavy box {sat:?}");
     assert!(sat[0] > 25.0, "full thrust box {sat:?}");
     let mut l = Loop::new(&p);
     l.arm_guided();
@@ -327,4 +326,64 @@ fn coupled_envelope_file_is_certified_and_flies() {
     );
     assert!(l.distance(goal) < 0.05, "{}", l.sim.plant().eta());
     assert!(tilt.roll < 15f64.to_radians() && tilt.pitch < 15f64.to_radians());
+}
+
+/// The Heavy at full thrust in every direction (issue 11: "the Heavy file flies level at full
+/// thrust"): surging, swaying and heaving at once with turns, which the Munk roll and pitch
+/// moments of sway-heave and surge-heave work against. Each flight is reached with |roll| and
+/// |pitch| below 10 degrees all the way. (With the former stabiliser, 1 N m/rad and 3 N m
+/// reserved, the first manoeuvre rolled to 18 degrees, the assumption monitor held the vehicle
+/// at the 15.5 degree level bound and the target was never reached.)
+#[test]
+fn heavy_flies_level_at_full_thrust_in_every_direction_with_turns() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("params/bluerov2-heavy.toml");
+    let mut p = Params::load(path).unwrap();
+    p.sitl.initial_position = [0.0, 0.0, 2.0];
+    p.link.delay = "const:90".parse::<DelaySpec>().unwrap();
+    let manoeuvres = [
+        ([12.0, -4.0, 3.0], 1.0),
+        ([-6.0, 10.0, 0.8], -2.0),
+        ([4.0, 6.0, 5.0], 3.0),
+        ([-10.0, -8.0, 4.0], -1.0),
+    ];
+    let mut worst = (0.0f64, 0.0f64);
+    for (goal, yaw) in manoeuvres {
+        let mut l = Loop::new(&p);
+        l.arm_guided();
+        l.bridge
+            .propose_target(
+                Target {
+                    position: Vector3::from(goal),
+                    yaw,
+                },
+                "test",
+            )
+            .unwrap_or_else(|r| panic!("refused: {r}"));
+        let mut tilt = Tilt::default();
+        let start = l.now();
+        l.run_until(start + 150.0, |l| {
+            tilt.watch(l);
+            l.distance(goal) < 0.05
+        });
+        println!(
+            "Heavy to {goal:?} turning to {yaw} rad: reached in {:.1} s, |roll| {:.2} deg, \
+             |pitch| {:.2} deg",
+            l.now() - start,
+            tilt.roll.to_degrees(),
+            tilt.pitch.to_degrees()
+        );
+        assert!(
+            l.distance(goal) < 0.05,
+            "{}; bridge said {:?}",
+            l.sim.plant().eta(),
+            l.texts
+        );
+        worst = (worst.0.max(tilt.roll), worst.1.max(tilt.pitch));
+    }
+    assert!(
+        worst.0 < 10f64.to_radians() && worst.1 < 10f64.to_radians(),
+        "roll {:.1} deg, pitch {:.1} deg",
+        worst.0.to_degrees(),
+        worst.1.to_degrees()
+    );
 }
