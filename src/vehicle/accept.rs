@@ -162,6 +162,26 @@ impl Vehicle {
         target: Target,
         source: &str,
     ) -> Result<GateAcceptance, TargetRefusal> {
+        self.decide_target(target, source, true)
+    }
+
+    /// A step of a moving setpoint (`motion`): decided exactly as [`Vehicle::propose_target`]
+    /// decides, not echoed (the POSITION_TARGET streams show it; an echo per state sample would
+    /// fill the link).
+    pub(super) fn propose_step(
+        &mut self,
+        target: Target,
+        source: &str,
+    ) -> Result<GateAcceptance, TargetRefusal> {
+        self.decide_target(target, source, false)
+    }
+
+    fn decide_target(
+        &mut self,
+        target: Target,
+        source: &str,
+        echo: bool,
+    ) -> Result<GateAcceptance, TargetRefusal> {
         let now = Conditions {
             plant_lost: self.failsafes.plant_lost(),
             state: self.fresh_state(),
@@ -184,7 +204,9 @@ impl Vehicle {
                     p.z,
                     target.yaw.to_degrees()
                 );
-                self.echo_target();
+                if echo {
+                    self.echo_target();
+                }
                 Ok(accepted)
             }
             Err(refusal) => {

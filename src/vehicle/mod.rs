@@ -35,9 +35,11 @@ mod failsafe;
 mod ftp;
 mod gate;
 pub mod geo;
+mod guided_velocity;
 pub mod mission;
 mod mode;
 pub mod monitor;
+mod motion;
 mod parameters;
 mod plant;
 mod quiet;
@@ -191,6 +193,8 @@ pub struct Vehicle {
     /// Home, local NED (first state, or DO_SET_HOME).
     home: Option<Vector3<f64>>,
     mission: Mission,
+    /// A setpoint moving at a commanded rate (GUIDED velocity target, AUTO leg at a speed).
+    motion: Option<motion::Moving>,
     requests: Vec<Request>,
     next_request: u64,
     pending_set: Option<parameters::PendingSet>,
@@ -243,6 +247,7 @@ impl Vehicle {
             refusals: quiet::RefusalThrottle::default(),
             home: None,
             mission: Mission::default(),
+            motion: None,
             requests: Vec::new(),
             next_request: 0,
             pending_set: None,
@@ -433,6 +438,9 @@ impl Vehicle {
             MavMessage::PARAM_SET(m) => self.handle_param_set(m),
             MavMessage::FILE_TRANSFER_PROTOCOL(m) => self.handle_ftp(header, m),
             MavMessage::MISSION_COUNT(m) => self.handle_mission_count(header, m),
+            MavMessage::MISSION_WRITE_PARTIAL_LIST(m) => {
+                self.handle_mission_write_partial_list(header, m)
+            }
             MavMessage::MISSION_ITEM_INT(m) => self.handle_mission_item_int(header, m),
             MavMessage::MISSION_ITEM(m) => self.handle_mission_item(header, m),
             MavMessage::MISSION_REQUEST_LIST(m) => self.handle_mission_request_list(header, m),

@@ -96,6 +96,7 @@ impl Vehicle {
             self.home = Some(Vector3::new(sample.eta[0], sample.eta[1], sample.eta[2]));
             self.emit_stream(super::ids::HOME_POSITION);
         }
+        self.motion_on_sample(&sample);
         self.mission_on_sample(&sample);
         self.step_due = true;
     }

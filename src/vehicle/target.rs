@@ -1,6 +1,6 @@
 //! Guided targets: SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT from the ground station read
 //! into a target candidate (frames, masks, bad fields, the global origin) and handed to the
-//! acceptance point; and the hold and surface targets that modes and failsafes build.
+//! acceptance point (velocity and yaw-rate targets go to `guided_velocity`); and the hold and surface targets that modes and failsafes build.
 //! Nothing here decides whether a target is flown; that is the acceptance point's job.
 
 // Ground stations still send superseded forms (SET_MODE, BODY_NED frames, old requests):
@@ -48,6 +48,10 @@ impl Vehicle {
         if !self.guided_target_allowed(m.target_system) {
             return;
         }
+        if super::guided_velocity::is_moving(m.type_mask, m.yaw_rate) {
+            self.handle_local_velocity(m);
+            return;
+        }
         let state = self.fresh_state();
         let default_yaw = self.default_yaw();
         match local_target(m, state.as_ref().map(|s| &s.eta), default_yaw) {
@@ -61,6 +65,10 @@ impl Vehicle {
     /// SET_POSITION_TARGET_GLOBAL_INT: read through the global origin, then proposed.
     pub(super) fn handle_global_target(&mut self, m: &SET_POSITION_TARGET_GLOBAL_INT_DATA) {
         if !self.guided_target_allowed(m.target_system) {
+            return;
+        }
+        if super::guided_velocity::is_moving(m.type_mask, m.yaw_rate) {
+            self.handle_global_velocity(m);
             return;
         }
         match global_target(m, self.origin.as_ref(), self.default_yaw()) {
@@ -110,9 +118,10 @@ fn ignored_motion_bits() -> PositionTargetTypemask {
         | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AZ_IGNORE
 }
 
-/// Checks a position-target type mask: x, y and z together, no velocity, acceleration or
-/// yaw-rate targets. Returns whether yaw is given.
-fn check_mask(mask: PositionTargetTypemask, yaw_rate: f32) -> Result<bool, String> {
+/// Checks a position-target type mask: x, y and z together, no velocity or acceleration (the
+/// moving targets are read by `guided_velocity`). Returns whether yaw is given; a yaw rate
+/// beside a yaw is left out, as ArduSub's auto-yaw lets the yaw win.
+fn check_mask(mask: PositionTargetTypemask, _yaw_rate: f32) -> Result<bool, String> {
     use PositionTargetTypemask as T;
     let pos_bits = [
         T::POSITION_TARGET_TYPEMASK_X_IGNORE,
@@ -134,12 +143,7 @@ fn check_mask(mask: PositionTargetTypemask, yaw_rate: f32) -> Result<bool, Strin
     }
     // FORCE_SET only says how accelerations are meant, and they are always ignored here: QGC's
     // "change altitude" sends 0xFFF8 with the bit set, ArduPilot flies it, and so do we.
-    let use_yaw = !mask.contains(T::POSITION_TARGET_TYPEMASK_YAW_IGNORE);
-    let rate_used = !mask.contains(T::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE);
-    if rate_used && yaw_rate != 0.0 {
-        return Err("yaw_rate targets unsupported".into());
-    }
-    Ok(use_yaw)
+    Ok(!mask.contains(T::POSITION_TARGET_TYPEMASK_YAW_IGNORE))
 }
 
 /// Reads SET_POSITION_TARGET_GLOBAL_INT into a local target through `origin` (refused without

@@ -1,12 +1,25 @@
-//! Flying the mission in AUTO: each NAV_WAYPOINT item through the acceptance point, reached
-//! within its radius for its hold time; and QGroundControl's legacy guided go-to.
+//! Flying the mission in AUTO, item by item as ArduSub does (`ArduSub/commands_logic.cpp`):
+//! navigation items through the acceptance point, reached within their radius for their hold
+//! time (a leg flown at the DO_CHANGE_SPEED speed moves its setpoint along the leg, each step
+//! decided, `motion`); delays held on the vehicle's clock; DO_CHANGE_SPEED, DO_JUMP and
+//! DO_SET_HOME carried out at once; items ArduSub would skip skipped with its text. And
+//! QGroundControl's legacy guided go-to.
+//!
+//! Unlike ArduPilot, which runs a CONDITION_DELAY beside the navigation item in progress, a
+//! condition here waits in turn: the items after it start when it is over.
 
+use super::items::{self, Action};
 use super::{Item, Progress, DEFAULT_RADIUS};
 use crate::control::{StateSample, Target};
 use crate::model::wrap_angle;
-use crate::vehicle::{Dest, Mode, Vehicle};
+use crate::vehicle::motion::{check_speeds, Motion};
+use crate::vehicle::{ids, Dest, Mode, Vehicle};
 use mavlink::dialects::common::*;
 use nalgebra::Vector3;
+
+/// Items run at once (DO_* items, jumps, skips) before one is flown: more is a loop of jumps
+/// with nothing to fly, and pauses the mission.
+const MAX_IMMEDIATE: usize = 1000;
 
 impl Vehicle {
     // ------------------------------------------------------------ flying
@@ -21,33 +34,227 @@ impl Vehicle {
         {
             self.mission.current = 1;
         }
+        if self.mission.current == 1 {
+            // A fresh start: jump counts and the leg speed start over (AP_Mission::start).
+            self.mission.jumps = vec![0; self.mission.items.len()];
+            self.mission.speed = None;
+        }
         self.fly_current();
     }
 
     /// Leaves AUTO's progress (the mode changed); the current item is kept.
     pub(in crate::vehicle) fn stop_mission(&mut self) {
         self.mission.progress = Progress::Idle;
+        if self.leg_moving() {
+            self.motion = None;
+        }
     }
 
-    pub(super) fn fly_current(&mut self) {
+    /// Pauses the mission at the current item (the target in force stays), saying why.
+    pub(in crate::vehicle) fn pause_mission(&mut self, reason: &str) {
+        self.mission.progress = Progress::Paused;
         let seq = self.mission.current;
-        let Some(item) = self.mission.items.get(usize::from(seq)).copied() else {
-            return;
-        };
-        let source = format!("mission item {seq}");
-        let yaw_deg = item.params[3];
-        let yaw = if yaw_deg.is_nan() {
-            self.default_yaw()
+        self.say(
+            MavSeverity::MAV_SEVERITY_WARNING,
+            &format!("Mission paused at item {seq}: {reason}"),
+        );
+        let mc = self.mission_current();
+        self.send(Dest::Gcs, mc);
+    }
+
+    /// Runs the current item: the immediate ones in turn, until one is flown or waited on.
+    pub(super) fn fly_current(&mut self) {
+        for _ in 0..MAX_IMMEDIATE {
+            let seq = self.mission.current;
+            let Some(item) = self.mission.items.get(usize::from(seq)).copied() else {
+                self.complete_mission();
+                return;
+            };
+            let Some(action) = items::action(item.command) else {
+                return; // never stored
+            };
+            match action {
+                Action::Waypoint
+                | Action::LoiterTime
+                | Action::LoiterUnlimited
+                | Action::ReturnToLaunch => {
+                    if self.fly_to(seq, &item, action) {
+                        return;
+                    }
+                }
+                Action::Delay => {
+                    let seconds = f64::from(item.params[0]);
+                    if seconds.is_finite() && seconds > 0.0 {
+                        self.mission.progress = Progress::Waiting {
+                            since: None,
+                            seconds,
+                        };
+                        let mc = self.mission_current();
+                        self.send(Dest::Gcs, mc);
+                        return;
+                    }
+                    if item.command == MavCmd::MAV_CMD_NAV_DELAY && seconds < 0.0 {
+                        // ArduSub's NAV_DELAY to a time of day (param2..4, UTC).
+                        self.say(
+                            MavSeverity::MAV_SEVERITY_WARNING,
+                            &format!("Mission item {seq}: NAV_DELAY to a UTC time not flown"),
+                        );
+                    }
+                }
+                Action::ChangeSpeed => self.change_speed(&item),
+                Action::SetHome => self.mission_set_home(&item),
+                Action::Jump => {
+                    if let Some(to) = self.jump(seq, &item) {
+                        self.mission.current = to;
+                        continue;
+                    }
+                }
+                Action::Skip => self.say(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    &format!("Skipping invalid cmd #{}", items::number(item.command)),
+                ),
+            }
+            // Done at once: reached, on to the next.
+            self.item_reached(seq);
+            if !self.advance() {
+                return;
+            }
+        }
+        self.pause_mission("DO_JUMP loop with nothing to fly");
+    }
+
+    /// Moves to the next item; false (and the mission complete) after the last.
+    fn advance(&mut self) -> bool {
+        let next = self.mission.current + 1;
+        if usize::from(next) < self.mission.items.len() {
+            self.mission.current = next;
+            true
         } else {
-            wrap_angle(f64::from(yaw_deg).to_radians())
+            self.complete_mission();
+            false
+        }
+    }
+
+    fn item_reached(&mut self, seq: u16) {
+        self.send(
+            Dest::Gcs,
+            MavMessage::MISSION_ITEM_REACHED(MISSION_ITEM_REACHED_DATA { seq }),
+        );
+    }
+
+    fn complete_mission(&mut self) {
+        self.mission.progress = Progress::Complete;
+        self.say(
+            MavSeverity::MAV_SEVERITY_INFO,
+            &format!("Mission complete: holding at item {}", self.mission.current),
+        );
+        let mc = self.mission_current();
+        self.send(Dest::Gcs, mc);
+    }
+
+    /// DO_CHANGE_SPEED: param2 m/s for the legs from now on (ArduSub's do_change_speed takes a
+    /// positive speed and ignores the rest); a speed above the certified bounds is refused.
+    fn change_speed(&mut self, item: &Item) {
+        let v = f64::from(item.params[1]);
+        if !(v.is_finite() && v > 0.0) {
+            return;
+        }
+        let bounds = self.certified_speeds();
+        // A leg may run along any axis: the speed must be within every translational bound.
+        if let Err(e) = check_speeds(&Vector3::from_element(v), 0.0, &bounds) {
+            self.say(
+                MavSeverity::MAV_SEVERITY_WARNING,
+                &format!("DO_CHANGE_SPEED refused: {e}"),
+            );
+            return;
+        }
+        self.mission.speed = Some(v);
+        self.say(
+            MavSeverity::MAV_SEVERITY_INFO,
+            &format!("Mission speed {v:.2} m/s"),
+        );
+    }
+
+    /// DO_SET_HOME in a mission: here (param1 = 1) or at the item's location.
+    fn mission_set_home(&mut self, item: &Item) {
+        let home = if item.params[0] == 1.0 {
+            self.fresh_state()
+                .map(|s| Vector3::new(s.eta[0], s.eta[1], s.eta[2]))
+                .ok_or_else(|| "no vehicle state".to_string())
+        } else {
+            item.position(self.origin.as_ref())
         };
-        let proposed = item.position(self.origin.as_ref()).and_then(|position| {
-            self.propose_target(Target { position, yaw }, &source)
-                .map(|accepted| (position, accepted))
-                .map_err(|refusal| refusal.to_string())
-        });
-        match proposed {
-            Ok((p, accepted)) => {
+        match home {
+            Ok(h) => {
+                self.home = Some(h);
+                self.emit_stream(ids::HOME_POSITION);
+            }
+            Err(e) => self.say(
+                MavSeverity::MAV_SEVERITY_WARNING,
+                &format!("Mission DO_SET_HOME: {e}"),
+            ),
+        }
+    }
+
+    /// DO_JUMP at `seq`: the item to jump to while jumps remain (param2; -1 for ever), else none.
+    fn jump(&mut self, seq: u16, item: &Item) -> Option<u16> {
+        let to = item.params[0];
+        let times = item.params[1];
+        let n = self.mission.items.len();
+        if !(to.is_finite() && to >= 1.0 && (to as usize) < n) {
+            self.say(
+                MavSeverity::MAV_SEVERITY_WARNING,
+                &format!("Mission item {seq}: bad DO_JUMP target {to}"),
+            );
+            return None;
+        }
+        if self.mission.jumps.len() != n {
+            self.mission.jumps = vec![0; n];
+        }
+        let done = &mut self.mission.jumps[usize::from(seq)];
+        let forever = times < 0.0;
+        if forever || f32::from(*done) < times {
+            *done = done.saturating_add(1);
+            Some(to as u16)
+        } else {
+            None
+        }
+    }
+
+    /// Flies to a navigation item; false when it is skipped (as ArduSub skips it).
+    fn fly_to(&mut self, seq: u16, item: &Item, action: Action) -> bool {
+        let source = format!("mission item {seq}");
+        let goal = match self.item_goal(item, action) {
+            Ok(g) => g,
+            Err(Skip(why)) => {
+                self.say(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    &format!("Mission item {seq} skipped: {why}"),
+                );
+                return false;
+            }
+            Err(Pause(why)) => {
+                self.pause_mission(&why);
+                return true;
+            }
+        };
+        let p = goal.position;
+        if let Some(speed) = self.mission.speed {
+            // Along the leg at the mission speed: each step is decided (motion).
+            if self.start_motion(Motion::Leg { goal, speed }).is_ok() {
+                self.say(
+                    MavSeverity::MAV_SEVERITY_INFO,
+                    &format!(
+                        "Mission item {seq}: to {:.2} {:.2} {:.2} at {speed:.2} m/s",
+                        p.x, p.y, p.z
+                    ),
+                );
+                self.flying();
+                return true;
+            }
+        }
+        match self.propose_target(goal, &source) {
+            Ok(accepted) => {
                 // A new leg is a state change, said once per item (as ArduSub's "Mission: N
                 // WP"), with the certificate's verdict: a setpoint stream's acceptances are not.
                 self.say(
@@ -57,70 +264,129 @@ impl Vehicle {
                         p.x,
                         p.y,
                         p.z,
-                        yaw.to_degrees()
+                        goal.yaw.to_degrees()
                     ),
                 );
-                self.mission.progress = Progress::Flying { inside_since: None };
-                let mc = self.mission_current();
-                self.send(Dest::Gcs, mc);
+                self.flying();
             }
-            Err(reason) => {
-                self.mission.progress = Progress::Paused;
-                self.say(
-                    MavSeverity::MAV_SEVERITY_WARNING,
-                    &format!("Mission paused at item {seq}: {reason}"),
-                );
-            }
+            Err(refusal) => self.pause_mission(&refusal.to_string()),
         }
+        true
     }
 
-    /// On every state sample in AUTO: waypoint reached (within its radius for its hold time)?
+    fn flying(&mut self) {
+        self.mission.progress = Progress::Flying { inside_since: None };
+        let mc = self.mission_current();
+        self.send(Dest::Gcs, mc);
+    }
+
+    /// The target of a navigation item: RTL flies home; a global item at latitude and
+    /// longitude 0 keeps the current x and y, at altitude 0 the current depth (ArduSub's
+    /// do_nav_wp); the yaw is param4 for the items that have one, else kept.
+    fn item_goal(&self, item: &Item, action: Action) -> Result<Target, GoalError> {
+        let keep_yaw = self.default_yaw();
+        if action == Action::ReturnToLaunch {
+            let home = self.home.ok_or(Pause("no home".into()))?;
+            return Ok(Target {
+                position: home,
+                yaw: keep_yaw,
+            });
+        }
+        #[allow(deprecated)]
+        if matches!(
+            item.frame,
+            MavFrame::MAV_FRAME_GLOBAL_TERRAIN_ALT | MavFrame::MAV_FRAME_GLOBAL_TERRAIN_ALT_INT
+        ) {
+            // ArduSub's start_command: "BAD NAV AltFrame", the item is skipped.
+            return Err(Skip(format!("frame {:?} not flown", item.frame)));
+        }
+        let mut position = item.position(self.origin.as_ref()).map_err(Pause)?;
+        if !super::is_local(item.frame) {
+            let here = self.acceptance.target().map(|t| t.position).or(self
+                .fresh_state()
+                .map(|s| Vector3::new(s.eta[0], s.eta[1], s.eta[2])));
+            if let Some(here) = here {
+                if item.x == 0 && item.y == 0 {
+                    position.x = here.x;
+                    position.y = here.y;
+                }
+                if item.z == 0.0 {
+                    position.z = here.z;
+                }
+            }
+        }
+        let yaw_param = match item.command {
+            MavCmd::MAV_CMD_NAV_WAYPOINT | MavCmd::MAV_CMD_NAV_LOITER_UNLIM => item.params[3],
+            _ => f32::NAN,
+        };
+        let yaw = if yaw_param.is_finite() {
+            wrap_angle(f64::from(yaw_param).to_radians())
+        } else {
+            keep_yaw
+        };
+        Ok(Target { position, yaw })
+    }
+
+    /// On every state sample in AUTO: the current item done (reached within its radius for its
+    /// hold time, or its delay over)?
     pub(in crate::vehicle) fn mission_on_sample(&mut self, s: &StateSample) {
         if self.mode != Mode::Auto || !self.armed {
             return;
         }
-        let Progress::Flying { inside_since } = self.mission.progress else {
-            return;
-        };
         let seq = self.mission.current;
-        let (Some(item), Some(target)) = (
-            self.mission.items.get(usize::from(seq)).copied(),
-            self.acceptance.target(),
-        ) else {
-            return;
-        };
-        let radius = if item.params[1] > 0.0 {
-            f64::from(item.params[1])
-        } else {
-            DEFAULT_RADIUS
-        };
-        let here = Vector3::new(s.eta[0], s.eta[1], s.eta[2]);
-        if (here - target.position).norm() > radius {
-            self.mission.progress = Progress::Flying { inside_since: None };
-            return;
+        match self.mission.progress {
+            Progress::Waiting { since, seconds } => {
+                let since = since.unwrap_or(s.stamp);
+                self.mission.progress = Progress::Waiting {
+                    since: Some(since),
+                    seconds,
+                };
+                if s.stamp.secs_since(since) >= seconds {
+                    self.item_done(seq);
+                }
+            }
+            Progress::Flying { inside_since } => {
+                if self.leg_moving() {
+                    return; // the setpoint is still on its way
+                }
+                let (Some(item), Some(target)) = (
+                    self.mission.items.get(usize::from(seq)).copied(),
+                    self.acceptance.target(),
+                ) else {
+                    return;
+                };
+                let action = items::action(item.command);
+                let radius = if action == Some(Action::Waypoint) && item.params[1] > 0.0 {
+                    f64::from(item.params[1])
+                } else {
+                    DEFAULT_RADIUS
+                };
+                let here = Vector3::new(s.eta[0], s.eta[1], s.eta[2]);
+                if (here - target.position).norm() > radius {
+                    self.mission.progress = Progress::Flying { inside_since: None };
+                    return;
+                }
+                let since = inside_since.unwrap_or(s.stamp);
+                self.mission.progress = Progress::Flying {
+                    inside_since: Some(since),
+                };
+                let hold = match action {
+                    Some(Action::LoiterUnlimited) => return, // held until the mission changes
+                    Some(Action::ReturnToLaunch) => 0.0,
+                    _ => f64::from(item.params[0]).max(0.0),
+                };
+                if s.stamp.secs_since(since) >= hold {
+                    self.item_done(seq);
+                }
+            }
+            _ => {}
         }
-        let since = inside_since.unwrap_or(s.stamp);
-        self.mission.progress = Progress::Flying {
-            inside_since: Some(since),
-        };
-        if s.stamp.secs_since(since) < f64::from(item.params[0]) {
-            return;
-        }
-        self.send(
-            Dest::Gcs,
-            MavMessage::MISSION_ITEM_REACHED(MISSION_ITEM_REACHED_DATA { seq }),
-        );
-        if usize::from(seq) + 1 < self.mission.items.len() {
-            self.mission.current = seq + 1;
+    }
+
+    fn item_done(&mut self, seq: u16) {
+        self.item_reached(seq);
+        if self.advance() {
             self.fly_current();
-        } else {
-            self.mission.progress = Progress::Complete;
-            self.say(
-                MavSeverity::MAV_SEVERITY_INFO,
-                &format!("Mission complete: holding at item {seq}"),
-            );
-            let mc = self.mission_current();
-            self.send(Dest::Gcs, mc);
         }
     }
 
@@ -134,6 +400,10 @@ impl Vehicle {
         if !self.armed {
             self.refuse_target("go-to: not armed");
             return MAV_MISSION_ERROR;
+        }
+        if item.command != MavCmd::MAV_CMD_NAV_WAYPOINT {
+            self.refuse_target(format!("go-to item: {:?}", item.command));
+            return MAV_MISSION_UNSUPPORTED;
         }
         if let Err(e) = item.check(1) {
             self.refuse_target(format!("go-to item: {e:?}"));
@@ -157,3 +427,12 @@ impl Vehicle {
         }
     }
 }
+
+/// Why a navigation item has no target.
+enum GoalError {
+    /// Skipped, as ArduSub skips it.
+    Skip(String),
+    /// Cannot be flown now (no origin, no home): the mission pauses.
+    Pause(String),
+}
+use GoalError::{Pause, Skip};

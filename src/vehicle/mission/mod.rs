@@ -1,19 +1,21 @@
-//! Missions: the upload/download/clear protocol (MISSION_COUNT, MISSION_REQUEST_INT,
-//! MISSION_ITEM_INT or float MISSION_ITEM, MISSION_ACK, MISSION_CLEAR_ALL), flying NAV_WAYPOINT
-//! items in AUTO, and QGroundControl's legacy guided goto (MISSION_ITEM with current = 2).
+//! Missions: the upload/download/clear protocol (MISSION_COUNT, MISSION_WRITE_PARTIAL_LIST,
+//! MISSION_REQUEST_INT, MISSION_ITEM_INT or float MISSION_ITEM, MISSION_ACK, MISSION_CLEAR_ALL,
+//! MISSION_SET_CURRENT), flying the ArduSub mission items in AUTO, and QGroundControl's legacy
+//! guided goto (MISSION_ITEM with current = 2).
 //!
 //! ArduPilot's convention holds: item 0 is home and is never flown; AUTO starts at item 1. Each
 //! item's target goes through [`Vehicle::propose_target`]; a refused one pauses the mission in
 //! place (the previous target stays) with a STATUSTEXT. Items are stored as they arrived and
-//! survive mode changes. Waypoint hold times run on the vehicle's clock (the state stamps).
+//! survive mode changes. Hold and delay times run on the vehicle's clock (the state stamps).
 //!
-//! This file holds the stored mission and its items; `protocol` the upload/download/clear
-//! exchange with the ground station, `auto` flying it.
+//! This file holds the stored mission and its items; `items` which commands are stored and
+//! what AUTO does with each, `protocol` the exchange with the ground station, `auto` flying it.
 
 mod auto;
+pub mod items;
 mod protocol;
 
-use super::geo::{alt_ref, Origin};
+use super::geo::{alt_ref, AltRef, Origin};
 use super::{Mode, Vehicle};
 use crate::control::Stamp;
 use mavlink::dialects::common::*;
@@ -35,11 +37,12 @@ const UPLOAD_TRIES: u32 = 5;
 pub struct Item {
     /// Coordinate frame.
     pub frame: MavFrame,
-    /// Command (NAV_WAYPOINT for every flown item).
+    /// Command (see [`items::action`]).
     pub command: MavCmd,
     /// Autocontinue flag as sent.
     pub autocontinue: u8,
-    /// param1..param4 (NAV_WAYPOINT: hold s, acceptance radius m, pass radius, yaw deg).
+    /// param1..param4 as the command defines them (NAV_WAYPOINT: hold s, acceptance radius m,
+    /// pass radius, yaw deg).
     pub params: [f32; 4],
     /// Latitude (degE7) or local x (m * 1e4).
     pub x: i32,
@@ -51,6 +54,23 @@ pub struct Item {
 
 fn is_local(frame: MavFrame) -> bool {
     matches!(frame, MavFrame::MAV_FRAME_LOCAL_NED)
+}
+
+/// The frames ArduPilot stores a location in (terrain frames too: AUTO then skips the item, as
+/// ArduSub's `start_command` does any frame but above-home).
+#[allow(deprecated)]
+fn is_global(frame: MavFrame) -> bool {
+    use MavFrame::*;
+    matches!(
+        frame,
+        MAV_FRAME_MISSION
+            | MAV_FRAME_GLOBAL
+            | MAV_FRAME_GLOBAL_INT
+            | MAV_FRAME_GLOBAL_RELATIVE_ALT
+            | MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+            | MAV_FRAME_GLOBAL_TERRAIN_ALT
+            | MAV_FRAME_GLOBAL_TERRAIN_ALT_INT
+    )
 }
 
 impl Item {
@@ -128,29 +148,27 @@ impl Item {
         }
     }
 
-    /// Whether this endpoint can fly the item; `seq` 0 (home) is stored whatever it holds.
+    /// Whether the item is stored, with ArduPilot's upload checks (`AP_Mission.cpp`,
+    /// `mavlink_int_to_mission_cmd`): a command its mission library does not know is
+    /// UNSUPPORTED; a location must be in a global frame (or, here, MAV_FRAME_LOCAL_NED), with a
+    /// valid latitude, longitude and a finite altitude. Anything ArduSub stores is stored, even if
+    /// AUTO then skips it. `seq` 0 (home) is stored whatever it holds.
     fn check(&self, seq: u16) -> Result<(), MavMissionResult> {
         use MavMissionResult::*;
         if seq == 0 {
             return Ok(());
         }
-        if self.command != MavCmd::MAV_CMD_NAV_WAYPOINT {
+        if items::action(self.command).is_none() {
             return Err(MAV_MISSION_UNSUPPORTED);
         }
-        if !is_local(self.frame) && alt_ref(self.frame).is_none() {
+        if !items::has_location(self.command) {
+            return Ok(());
+        }
+        if !is_local(self.frame) && !is_global(self.frame) {
             return Err(MAV_MISSION_UNSUPPORTED_FRAME);
         }
-        let [hold, radius, _, yaw] = self.params;
-        if !hold.is_finite() || hold < 0.0 {
-            return Err(MAV_MISSION_INVALID_PARAM1);
-        }
-        if !radius.is_finite() || radius < 0.0 {
-            return Err(MAV_MISSION_INVALID_PARAM2);
-        }
-        if yaw.is_infinite() {
-            return Err(MAV_MISSION_INVALID_PARAM4);
-        }
-        if !self.z.is_finite() {
+        // LOCATION_ALT_MAX_M in ArduPilot's AP_Common/Location.h.
+        if !self.z.is_finite() || self.z.abs() >= 83_000.0 {
             return Err(MAV_MISSION_INVALID_PARAM7);
         }
         if !is_local(self.frame) {
@@ -173,7 +191,10 @@ impl Item {
                 f64::from(self.z),
             ));
         }
-        let r = alt_ref(self.frame).ok_or_else(|| format!("frame {:?} unsupported", self.frame))?;
+        // MAV_FRAME_MISSION holds an absolute altitude, as ArduPilot reads it (AP_Mission.cpp).
+        let r = alt_ref(self.frame)
+            .or((self.frame == MavFrame::MAV_FRAME_MISSION).then_some(AltRef::Msl))
+            .ok_or_else(|| format!("frame {:?} unsupported", self.frame))?;
         let o = origin.ok_or("no global origin: send SET_GPS_GLOBAL_ORIGIN first")?;
         o.to_local(
             f64::from(self.x) * 1e-7,
@@ -194,6 +215,14 @@ pub enum Progress {
         /// When the vehicle first came within the acceptance radius.
         inside_since: Option<Stamp>,
     },
+    /// Waiting `seconds` on the current target (NAV_DELAY, CONDITION_DELAY), since the first
+    /// sample after the item started.
+    Waiting {
+        /// When the wait began.
+        since: Option<Stamp>,
+        /// How long it lasts (s).
+        seconds: f64,
+    },
     /// An item's target was refused: holding the previous target.
     Paused,
     /// The last item was reached: holding there.
@@ -202,6 +231,8 @@ pub enum Progress {
 
 #[derive(Debug, Clone)]
 struct Upload {
+    /// The first item sent (0, or a partial list's start).
+    first: u16,
     count: u16,
     items: Vec<Item>,
     from: (u8, u8),
@@ -219,6 +250,10 @@ pub struct Mission {
     progress: Progress,
     /// Opaque id of the stored mission (changes with every upload or clear).
     id: u32,
+    /// The leg speed set by DO_CHANGE_SPEED (m/s); none: each waypoint is proposed whole.
+    speed: Option<f64>,
+    /// Jumps made so far by each DO_JUMP item (by index), since the mission started.
+    jumps: Vec<u16>,
 }
 
 impl Default for Mission {
@@ -229,6 +264,8 @@ impl Default for Mission {
             current: 1,
             progress: Progress::Idle,
             id: 0,
+            speed: None,
+            jumps: Vec::new(),
         }
     }
 }
@@ -249,6 +286,11 @@ impl Mission {
         self.progress
     }
 
+    /// The leg speed DO_CHANGE_SPEED set (m/s), if any.
+    pub fn speed(&self) -> Option<f64> {
+        self.speed
+    }
+
     /// Whether there is anything to fly (an item after home).
     pub fn flyable(&self) -> bool {
         self.items.len() >= 2
@@ -265,7 +307,9 @@ impl Vehicle {
         let state = match (self.mission.flyable(), self.mission.progress) {
             (false, _) => MissionState::MISSION_STATE_NO_MISSION,
             (true, Progress::Idle) => MissionState::MISSION_STATE_NOT_STARTED,
-            (true, Progress::Flying { .. }) => MissionState::MISSION_STATE_ACTIVE,
+            (true, Progress::Flying { .. } | Progress::Waiting { .. }) => {
+                MissionState::MISSION_STATE_ACTIVE
+            }
             (true, Progress::Paused) => MissionState::MISSION_STATE_PAUSED,
             (true, Progress::Complete) => MissionState::MISSION_STATE_COMPLETE,
         };

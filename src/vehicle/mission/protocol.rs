@@ -1,5 +1,6 @@
-//! The mission protocol with the ground station: upload (MISSION_COUNT, MISSION_ITEM_INT or
-//! float MISSION_ITEM, with retries), download, clear, MISSION_SET_CURRENT, and MISSION_ACK.
+//! The mission protocol with the ground station: upload (MISSION_COUNT, or
+//! MISSION_WRITE_PARTIAL_LIST for a range of items, then MISSION_ITEM_INT or float MISSION_ITEM,
+//! with retries), download, clear, MISSION_SET_CURRENT, and MISSION_ACK.
 
 use super::{mission_type_ok, Item, Progress, Upload, MAX_ITEMS, UPLOAD_RETRY, UPLOAD_TRIES};
 use crate::vehicle::{for_us, sender, Dest, Mode, Vehicle};
@@ -61,6 +62,7 @@ impl Vehicle {
             return;
         }
         self.mission.upload = Some(Upload {
+            first: 0,
             count: m.count,
             items: Vec::with_capacity(usize::from(m.count)),
             from,
@@ -68,6 +70,47 @@ impl Vehicle {
             tries: 0,
         });
         self.request_item(0, from);
+    }
+
+    /// MISSION_WRITE_PARTIAL_LIST: items start..=end are sent again and replace the stored ones
+    /// (end = the item count appends one), as ArduPilot's MissionItemProtocol takes it; a range
+    /// it rejects is said ("Flight plan update rejected") and answered with MAV_MISSION_ERROR.
+    pub(in crate::vehicle) fn handle_mission_write_partial_list(
+        &mut self,
+        h: &MavHeader,
+        m: &MISSION_WRITE_PARTIAL_LIST_DATA,
+    ) {
+        if !for_us(m.target_system, m.target_component) {
+            return;
+        }
+        let from = sender(h);
+        if !mission_type_ok(m.mission_type) {
+            self.mission_ack(
+                from,
+                MavMissionResult::MAV_MISSION_UNSUPPORTED,
+                m.mission_type,
+            );
+            return;
+        }
+        let stored = self.mission.items.len() as i32;
+        let (start, end) = (i32::from(m.start_index), i32::from(m.end_index));
+        if start < 0 || start > stored || end > stored || end < start || end as usize >= MAX_ITEMS {
+            self.say(
+                MavSeverity::MAV_SEVERITY_WARNING,
+                &format!("Flight plan update rejected: items {start}..{end} of {stored}"),
+            );
+            self.mission_ack(from, MavMissionResult::MAV_MISSION_ERROR, m.mission_type);
+            return;
+        }
+        self.mission.upload = Some(Upload {
+            first: start as u16,
+            count: (end - start + 1) as u16,
+            items: Vec::with_capacity((end - start + 1) as usize),
+            from,
+            last: self.now,
+            tries: 0,
+        });
+        self.request_item(start as u16, from);
     }
 
     pub(in crate::vehicle) fn handle_mission_item_int(
@@ -109,7 +152,7 @@ impl Vehicle {
             self.mission_ack(from, MavMissionResult::MAV_MISSION_ERROR, t);
             return;
         };
-        let expected = up.items.len() as u16;
+        let expected = up.first + up.items.len() as u16;
         if !mission_type_ok(t) {
             self.mission_ack(from, MavMissionResult::MAV_MISSION_UNSUPPORTED, t);
             return;
@@ -119,13 +162,18 @@ impl Vehicle {
             self.mission_ack(from, MavMissionResult::MAV_MISSION_INVALID_SEQUENCE, t);
             return;
         }
+        // The refusal names the item and its command (MISSION_ACK itself cannot).
+        let named = item
+            .as_ref()
+            .map(|i| format!(" ({:?})", i.command))
+            .unwrap_or_default();
         let item = match item.and_then(|i| i.check(seq).map(|()| i)) {
             Ok(i) => i,
             Err(e) => {
                 self.mission.upload = None;
                 self.say(
                     MavSeverity::MAV_SEVERITY_WARNING,
-                    &format!("Mission item {seq} refused: {e:?}"),
+                    &format!("Mission item {seq}{named} refused: {e:?}"),
                 );
                 self.mission_ack(from, e, t);
                 return;
@@ -137,13 +185,25 @@ impl Vehicle {
         up.last = now;
         up.tries = 0;
         if up.items.len() < usize::from(up.count) {
-            let next = up.items.len() as u16;
+            let next = up.first + up.items.len() as u16;
             self.request_item(next, from);
             return;
         }
         let done = self.mission.upload.take().expect("checked above");
-        let n = done.items.len();
-        self.mission.items = done.items;
+        if done.first == 0 {
+            self.mission.items = done.items;
+        } else {
+            // A partial write replaces its range (and may append one item at the end).
+            for (i, item) in done.items.into_iter().enumerate() {
+                let at = usize::from(done.first) + i;
+                match self.mission.items.get_mut(at) {
+                    Some(slot) => *slot = item,
+                    None => self.mission.items.push(item),
+                }
+            }
+        }
+        let n = self.mission.items.len();
+        self.mission.jumps = vec![0; n];
         self.mission.id = self.mission.id.wrapping_add(1).max(1);
         self.mission.current = 1;
         if self.mode == Mode::Auto {
@@ -171,7 +231,7 @@ impl Vehicle {
         }
         up.tries += 1;
         up.last = now;
-        let (seq, from, tries) = (up.items.len() as u16, up.from, up.tries);
+        let (seq, from, tries) = (up.first + up.items.len() as u16, up.from, up.tries);
         if tries > UPLOAD_TRIES {
             self.mission.upload = None;
             self.say(

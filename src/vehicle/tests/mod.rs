@@ -79,7 +79,11 @@ impl Rig {
     }
 
     fn with_params(p: Params) -> Self {
-        let v = Vehicle::new(p, Box::new(NearGate)).unwrap();
+        Self::with_gate(p, Box::new(NearGate))
+    }
+
+    fn with_gate(p: Params, gate: Box<dyn TargetGate>) -> Self {
+        let v = Vehicle::new(p, gate).unwrap();
         let mut r = Self {
             allow_list: v.allowed_gcs().cloned(),
             v,
@@ -239,6 +243,11 @@ fn values(out: &[MavMessage]) -> Vec<PARAM_VALUE_DATA> {
 }
 
 /// Every STATUSTEXT, chunks joined, messages separated by " | ".
+/// The texts of `out` with the chunks' padding collapsed (one space between words).
+fn flat_texts(out: &[MavMessage]) -> String {
+    texts(out).split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
 fn texts(out: &[MavMessage]) -> String {
     let mut all = String::new();
     for m in out {
