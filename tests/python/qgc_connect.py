@@ -164,7 +164,7 @@ def scenario_qgc(g):
     back = download(g, M.MAV_MISSION_TYPE_MISSION)
     check([(i.command, i.x, i.y) for i in back] == [(p[1], p[3], p[4]) for p in plan],
           "the plan downloads back as uploaded")
-    check(back[1].param2 == SPEED and back[1].frame == M.MAV_FRAME_MISSION,
+    check(abs(back[1].param2 - SPEED) < 1e-6 and back[1].frame == M.MAV_FRAME_MISSION,
           "DO_CHANGE_SPEED downloads with its speed")
 
     g.reached.clear()
@@ -262,10 +262,12 @@ async def scenario_mavsdk(url):
         await raw.upload_mission(items)
         check(True, "MAVSDK mission_raw upload of 6 items (DO_CHANGE_SPEED, DO_JUMP, RTL)")
         back = await raw.download_mission()
-        key = [(i.seq, i.command, i.frame, i.x, i.y, round(i.z, 3), i.param1, i.param2)
-               for i in items]
-        got = [(i.seq, i.command, i.frame, i.x, i.y, round(i.z, 3), i.param1, i.param2)
-               for i in back]
+        def fields(i):  # the floats went through f32
+            return (i.seq, i.command, i.frame, i.x, i.y,
+                    round(i.z, 3), round(i.param1, 5), round(i.param2, 5))
+
+        key = [fields(i) for i in items]
+        got = [fields(i) for i in back]
         check(got == key, f"MAVSDK mission_raw download matches: {got}")
 
 

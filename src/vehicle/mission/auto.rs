@@ -12,7 +12,7 @@ use super::items::{self, Action};
 use super::{Item, Progress, DEFAULT_RADIUS};
 use crate::control::{StateSample, Target};
 use crate::model::wrap_angle;
-use crate::vehicle::motion::{check_speeds, Motion};
+use crate::vehicle::motion::Motion;
 use crate::vehicle::{ids, Dest, Mode, Vehicle};
 use mavlink::dialects::common::*;
 use nalgebra::Vector3;
@@ -20,6 +20,10 @@ use nalgebra::Vector3;
 /// Items run at once (DO_* items, jumps, skips) before one is flown: more is a loop of jumps
 /// with nothing to fly, and pauses the mission.
 const MAX_IMMEDIATE: usize = 1000;
+
+/// The share of a certified speed bound a mission leg may use on each axis: the rest is room
+/// for the vehicle's tracking overshoot, which the run-time speed check would otherwise flag.
+pub const LEG_BOUND_SHARE: f64 = 0.8;
 
 impl Vehicle {
     // ------------------------------------------------------------ flying
@@ -153,19 +157,11 @@ impl Vehicle {
     }
 
     /// DO_CHANGE_SPEED: param2 m/s for the legs from now on (ArduSub's do_change_speed takes a
-    /// positive speed and ignores the rest); a speed above the certified bounds is refused.
+    /// positive speed and ignores the rest). Each leg flies it within the certified speed
+    /// bounds along its own direction ([`Vehicle::leg_speed`]).
     fn change_speed(&mut self, item: &Item) {
         let v = f64::from(item.params[1]);
         if !(v.is_finite() && v > 0.0) {
-            return;
-        }
-        let bounds = self.certified_speeds();
-        // A leg may run along any axis: the speed must be within every translational bound.
-        if let Err(e) = check_speeds(&Vector3::from_element(v), 0.0, &bounds) {
-            self.say(
-                MavSeverity::MAV_SEVERITY_WARNING,
-                &format!("DO_CHANGE_SPEED refused: {e}"),
-            );
             return;
         }
         self.mission.speed = Some(v);
@@ -173,6 +169,42 @@ impl Vehicle {
             MavSeverity::MAV_SEVERITY_INFO,
             &format!("Mission speed {v:.2} m/s"),
         );
+    }
+
+    /// The speed of a leg from `from` to `to` at the mission speed `v`: lowered, if need be,
+    /// until every axis's share is within [`LEG_BOUND_SHARE`] of its certified speed bound
+    /// (said once per leg), so that the vehicle tracking the setpoint stays inside the speeds
+    /// the certificate and the run-time checks assume.
+    fn leg_speed(&mut self, seq: u16, from: &Vector3<f64>, to: &Vector3<f64>, v: f64) -> f64 {
+        let d = to - from;
+        if d.norm() == 0.0 {
+            return v;
+        }
+        let u = d / d.norm();
+        let bounds = self.certified_speeds();
+        let mut limit = v;
+        for (i, b) in bounds[..3].iter().enumerate() {
+            if let Some(b) = b {
+                if u[i].abs() > 1e-9 {
+                    limit = limit.min(LEG_BOUND_SHARE * b / u[i].abs());
+                }
+            }
+        }
+        if limit < v {
+            let (name, b) = (0..3)
+                .filter_map(|i| bounds[i].map(|b| (i, b)))
+                .filter(|(i, _)| u[*i].abs() > 1e-9)
+                .min_by(|a, b| (a.1 / u[a.0].abs()).total_cmp(&(b.1 / u[b.0].abs())))
+                .map(|(i, b)| (["x", "y", "z"][i], b))
+                .unwrap_or(("?", 0.0));
+            self.say(
+                MavSeverity::MAV_SEVERITY_INFO,
+                &format!(
+                    "Mission item {seq}: leg at {limit:.2} m/s, not {v:.2} ({name} speed certified to {b:.2})"
+                ),
+            );
+        }
+        limit
     }
 
     /// DO_SET_HOME in a mission: here (param1 = 1) or at the item's location.
@@ -239,8 +271,9 @@ impl Vehicle {
             }
         };
         let p = goal.position;
-        if let Some(speed) = self.mission.speed {
+        if let (Some(v), Some(from)) = (self.mission.speed, self.acceptance.target()) {
             // Along the leg at the mission speed: each step is decided (motion).
+            let speed = self.leg_speed(seq, &from.position, &p, v);
             if self.start_motion(Motion::Leg { goal, speed }).is_ok() {
                 self.say(
                     MavSeverity::MAV_SEVERITY_INFO,

@@ -261,7 +261,7 @@ fn a_velocity_above_the_certified_speed_is_refused_with_the_figures() {
 }
 
 #[test]
-fn a_mission_speed_above_the_certified_bound_is_refused() {
+fn a_mission_leg_flies_within_the_certified_speed_bounds() {
     let mut r = Rig::with_gate(params(), Box::new(SpeedBoundGate));
     let l = MavFrame::MAV_FRAME_LOCAL_NED;
     let item = |seq: u16, command: MavCmd, p2: f32, x: i32| {
@@ -293,14 +293,14 @@ fn a_mission_speed_above_the_certified_bound_is_refused() {
     let (_, out) = r.long(MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 3.0, 0., 0., 0., 0., 0.]);
     assert!(
         flat_texts(&out)
-            .contains("DO_CHANGE_SPEED refused: x speed 2.00 m/s above the certified 0.50"),
+            .contains("Mission item 2: leg at 0.40 m/s, not 2.00 (x speed certified to 0.50)"),
         "{}",
         texts(&out)
     );
-    assert_eq!(
-        r.v.mission().speed(),
-        None,
-        "the waypoint is proposed whole"
-    );
-    assert_eq!(r.v.target().unwrap().position, Vector3::new(1.0, 0.0, 0.0));
+    assert_eq!(r.v.mission().speed(), Some(2.0));
+    // 0.8 of the x bound: 8 mm per 20 ms sample.
+    for _ in 0..11 {
+        r.state([0.0, 0.0, 0.0]);
+    }
+    assert!((r.v.target().unwrap().position.x - 0.08).abs() < 1e-9);
 }
