@@ -205,6 +205,11 @@ impl Vehicle {
             Motion::Leg { .. } => Mode::Auto,
         };
         if !self.armed || self.mode != wanted_mode || self.acceptance.target() != Some(m.set) {
+            tracing::debug!(
+                armed = self.armed,
+                mode = self.mode.name(),
+                "moving setpoint ended: the target in force is another one"
+            );
             self.motion = None; // something else owns the target now
             return;
         }
@@ -233,6 +238,9 @@ impl Vehicle {
             Ok(_) => {
                 m.last = Some(s.stamp);
                 m.set = next;
+                if arrived {
+                    tracing::debug!("moving setpoint arrived after a step of {dt:.3} s");
+                }
                 self.motion = (!arrived).then_some(m);
             }
             Err(refusal) => {

@@ -2,7 +2,8 @@
 """QGroundControl's connect-and-fly sequence, replayed with pymavlink (issue 14), and
 MAVSDK-Python's mission_raw upload/download.
 
-Run by tests/qgc_connect.rs against `rovbridge sim --lockstep`, which listens on udpin; this
+Run by tests/qgc_connect.rs against `rovbridge sim` (qgc in real time, the others in
+lockstep), which listens on udpin; this
 script connects with udpout and checks one scenario:
 
   qgc     what QGroundControl sends an ArduSub vehicle, from its sources:
@@ -167,29 +168,38 @@ def scenario_qgc(g):
     check(abs(back[1].param2 - SPEED) < 1e-6 and back[1].frame == M.MAV_FRAME_MISSION,
           "DO_CHANGE_SPEED downloads with its speed")
 
-    g.reached.clear()
-    check(g.command_long(M.MAV_CMD_DO_SET_MODE, 1, 3) == M.MAV_RESULT_ACCEPTED, "AUTO")
-    targets = []
+    # AUTO; then the vehicle's clock (time_boot_ms) when each item is reached, and the
+    # targets seen (in lockstep the simulated clock runs faster than the wall's).
+    g.m.mav.command_long_send(1, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 3, 0, 0, 0, 0, 0)
+    targets, reached_at, clock, auto_ack = [], {}, None, None
     deadline = time.time() + 150
-    while time.time() < deadline and 3 not in g.reached:
-        try:
-            t = g.recv(["POSITION_TARGET_LOCAL_NED"], 2)
-            targets.append((t.time_boot_ms, t.x, t.y, t.z))
-        except Fail:
-            pass
-    check(g.reached[:3] == [1, 2, 3], f"items reached in order: {g.reached}")
-    # The setpoint moved along the legs at the mission speed: many distinct intermediate
-    # targets, and no faster than the speed (with the stream's timing slack).
-    distinct = sorted({(round(x, 2), round(y, 2)) for _, x, y, _ in targets})
-    check(len(distinct) >= 10, f"{len(distinct)} distinct targets along the legs")
-    rates = []
-    for (t0, x0, y0, z0), (t1, x1, y1, z1) in zip(targets, targets[1:]):
-        if t1 - t0 >= 200:
-            rates.append(math.dist((x0, y0, z0), (x1, y1, z1)) / ((t1 - t0) / 1000.0))
-    fastest = max(rates) if rates else 0.0
-    check(0 < fastest <= SPEED * 1.5 + 0.05,
-          f"setpoint speed at most {fastest:.2f} m/s (mission speed {SPEED})")
-
+    while time.time() < deadline and 3 not in reached_at:
+        g.beat()
+        m = g.m.recv_match(blocking=True, timeout=0.2)
+        if m is None or m.get_srcSystem() != 1:
+            continue
+        if hasattr(m, "time_boot_ms"):
+            clock = m.time_boot_ms
+        t = m.get_type()
+        if t == "MISSION_ITEM_REACHED":
+            reached_at[m.seq] = clock
+        elif t == "POSITION_TARGET_LOCAL_NED":
+            targets.append((m.time_boot_ms, m.x, m.y, m.z))
+        elif t == "STATUSTEXT":
+            g.statustext(m)
+        elif t == "COMMAND_ACK" and m.command == M.MAV_CMD_DO_SET_MODE:
+            auto_ack = m.result
+    check(auto_ack == M.MAV_RESULT_ACCEPTED, "AUTO")
+    check(sorted(reached_at)[:3] == [1, 2, 3], f"items reached in order: {reached_at}")
+    # The setpoint moved along the legs: targets strictly inside item 3's 1 m leg east (a
+    # target proposed whole would jump from its start to its end), and the leg took at least
+    # most of the 5 s its 1 m takes at 0.2 m/s (the run is in real time: the bridge's
+    # time_boot_ms and the vehicle's clock agree).
+    leg = (reached_at[3] - reached_at[2]) / 1000.0
+    check(leg >= 0.8 * 1.0 / SPEED, f"the 1 m leg took {leg:.1f} s at the mission speed")
+    y0 = targets[0][2] if targets else 0.0
+    inside = sorted({round(y, 3) for _, x, y, _ in targets if 0.05 < y - y0 < 0.95})
+    check(len(inside) >= 3, f"{len(inside)} distinct targets inside the last leg: {inside}")
 
 def scenario_velocity(g):
     g.connect()
