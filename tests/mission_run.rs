@@ -96,17 +96,19 @@ fn a_waypoint_above_the_surface_fails_as_refused() {
 
 #[test]
 fn an_item_the_vehicle_refuses_at_upload_fails_as_refused() {
-    // A negative hold time: MISSION_ACK MAV_MISSION_INVALID_PARAM1.
+    // A command ArduPilot's mission library does not store (COMPONENT_ARM_DISARM, 400):
+    // MISSION_ACK MAV_MISSION_UNSUPPORTED, as ArduSub answers it. (A negative hold time, the
+    // refusal this test used before issue 14, ArduSub stores: so does the bridge now.)
     let text = std::fs::read_to_string(mission("three_waypoints.plan")).unwrap();
     let mut plan: serde_json::Value = serde_json::from_str(&text).unwrap();
-    plan["mission"]["items"][1]["params"][0] = serde_json::json!(-1.0);
+    plan["mission"]["items"][1]["command"] = serde_json::json!(400);
     let path = scratch_dir("mission-upload").join("bad.plan");
     std::fs::write(&path, plan.to_string()).unwrap();
     let r = fly("mission-upload-run", &path, &[]);
     assert_eq!(r.code, 11, "{}\n{}", r.stdout, r.report_text);
     let reason = r.report["failure"]["reason"].as_str().unwrap();
     assert!(
-        reason.contains("upload refused") && reason.contains("INVALID_PARAM1"),
+        reason.contains("upload refused") && reason.contains("UNSUPPORTED"),
         "{reason}"
     );
 }
