@@ -111,6 +111,7 @@ fn monitor_run(
             delay: &delay,
             clock: None,
             state: Some(&s),
+            flown: [true; 4],
             law,
         });
         if let Some(b) = status.breach {

@@ -2,7 +2,7 @@
 //! and the type of its TOML field, and which MAVLink type announces it. One impl per field
 //! type, so the table needs only the field's path.
 
-use crate::params::{FailsafeAction, Params, ParamsError};
+use crate::params::{FailsafeAction, Params, ParamsError, PilotInputAction};
 use mavlink::dialects::common::MavParamType;
 
 /// A field type the registry can bind a parameter to.
@@ -53,6 +53,20 @@ impl Field for FailsafeAction {
         let bad = || ParamsError::invalid(field, format!("must be 0..4, got {v}"));
         let code = integer(field, v, 0, u8::MAX).map_err(|_| bad())?;
         *self = FailsafeAction::from_code(code).ok_or_else(bad)?;
+        Ok(())
+    }
+}
+
+/// FS_PILOT_INPUT by ArduSub's code (0 disabled, 1 warn only, 2 disarm).
+impl Field for PilotInputAction {
+    const KIND: MavParamType = MavParamType::MAV_PARAM_TYPE_INT8;
+    fn read(&self) -> f64 {
+        f64::from(self.code())
+    }
+    fn write(&mut self, v: f64, field: &str) -> Result<(), ParamsError> {
+        let bad = || ParamsError::invalid(field, format!("must be 0..2, got {v}"));
+        let code = integer(field, v, 0, u8::MAX).map_err(|_| bad())?;
+        *self = PilotInputAction::from_code(code).ok_or_else(bad)?;
         Ok(())
     }
 }

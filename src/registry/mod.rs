@@ -178,6 +178,24 @@ registry! {
         "Ground station system id (1..255): the one allowed while SYSID_ENFORCE is 1";
     "SYSID_ENFORCE", false, security.enforce,
         "1: only SYSID_MYGCS (and [security] allow_gcs) may change state; 0: any system";
+    "JS_GAIN_DEFAULT", false, pilot.gain_default,
+        "Joystick gain at boot, 0.1..1 (within JS_GAIN_MIN..JS_GAIN_MAX)";
+    "JS_GAIN_MAX", false, pilot.gain_max, "Largest joystick gain, 0.2..1";
+    "JS_GAIN_MIN", false, pilot.gain_min, "Smallest joystick gain, 0.1..0.8";
+    "JS_GAIN_STEPS", false, pilot.gain_steps,
+        "Joystick gain steps, 1..10 (1: always JS_GAIN_DEFAULT)";
+    "JS_THR_GAIN", false, pilot.throttle_gain, "Scalar on the throttle channel's gain, 0.5..4";
+    "THR_DZ", false, pilot.throttle_deadzone,
+        "Throttle dead zone above and below mid throttle (PWM), 0..300";
+    "PILOT_SPEED_UP", false, pilot.speed_up, "Largest pilot climb rate (cm/s), 20..500";
+    "PILOT_SPEED_DN", false, pilot.speed_dn,
+        "Largest pilot descent rate (cm/s), 20..500; 0: PILOT_SPEED_UP";
+    "PILOT_SPEED", false, pilot.speed, "Largest pilot horizontal speed, POSHOLD (cm/s)";
+    "ACRO_YAW_P", false, pilot.acro_yaw_p, "Pilot yaw stick to yaw rate gain, 1..10";
+    "FS_PILOT_INPUT", false, pilot.input_action,
+        "Pilot input failsafe: 0 disabled, 1 warn only, 2 disarm";
+    "FS_PILOT_TIMEOUT", false, pilot.input_timeout,
+        "No MANUAL_CONTROL this long (s) before the pilot input failsafe, 0.1..3";
 }
 
 /// Every parameter, in index order.

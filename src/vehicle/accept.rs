@@ -63,6 +63,9 @@ pub(super) struct Conditions {
     /// The vehicle's x and y are observed (a position source); without one only targets at the
     /// reported x and y (depth and heading changes) are taken.
     pub horizontal_observed: bool,
+    /// The axes (x, y, z, yaw) the law flies on the target: the certificate is asked about
+    /// these only (an axis the pilot drives is neither the law's nor the certificate's).
+    pub flown: [bool; 4],
 }
 
 /// The gate that decides targets and the target in force.
@@ -136,15 +139,18 @@ impl Acceptance {
         if let Some(v) = now.delay_failsafe {
             return Err(TargetRefusal::Failsafe(v));
         }
-        let moves_horizontally = (target.position.x - state.eta[0]).abs() > HORIZONTAL_TOLERANCE
-            || (target.position.y - state.eta[1]).abs() > HORIZONTAL_TOLERANCE;
+        let moves_horizontally = (now.flown[0] || now.flown[1])
+            && ((target.position.x - state.eta[0]).abs() > HORIZONTAL_TOLERANCE
+                || (target.position.y - state.eta[1]).abs() > HORIZONTAL_TOLERANCE);
         if !now.horizontal_observed && moves_horizontally {
             return Err(TargetRefusal::HorizontalUnobserved);
         }
         let eta_dot = state.eta_dot();
+        let only_flown =
+            |v: [f64; 4]| std::array::from_fn(|i| if now.flown[i] { v[i] } else { 0.0 });
         let query = GateQuery {
-            error: target.error(&state.eta),
-            velocity: [eta_dot[0], eta_dot[1], eta_dot[2], eta_dot[5]],
+            error: only_flown(target.error(&state.eta)),
+            velocity: only_flown([eta_dot[0], eta_dot[1], eta_dot[2], eta_dot[5]]),
             delay: now.delay,
             delay_rate: now.delay_rate,
             heading: state.eta[5],
@@ -162,7 +168,19 @@ impl Vehicle {
         target: Target,
         source: &str,
     ) -> Result<GateAcceptance, TargetRefusal> {
+        self.propose_target_on(target, [true; 4], source)
+    }
+
+    /// [`Self::propose_target`] for a target the law flies on the axes `flown` only (x, y, z,
+    /// yaw; ALT_HOLD's depth and heading): the certificate is asked about those axes.
+    pub(super) fn propose_target_on(
+        &mut self,
+        target: Target,
+        flown: [bool; 4],
+        source: &str,
+    ) -> Result<GateAcceptance, TargetRefusal> {
         let now = Conditions {
+            flown,
             plant_lost: self.failsafes.plant_lost(),
             state: self.fresh_state(),
             delay_failsafe: self.failsafes.delay_violation(),

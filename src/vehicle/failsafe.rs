@@ -272,6 +272,7 @@ impl Vehicle {
             delay: &self.delay,
             clock,
             state: sample.as_ref(),
+            flown: self.mode.flown_axes(),
             law: &self.law,
         });
         self.cert_use = status.use_fraction;
@@ -284,6 +285,7 @@ impl Vehicle {
         let events =
             self.failsafes
                 .check(self.now, last_sample_at, violation, &self.params.failsafe);
+        self.check_pilot_input();
         for event in events {
             match event {
                 FailsafeEvent::Announced(text) => {

@@ -14,7 +14,8 @@
 //! Each responsibility has its own file: `plant` (state samples and control steps), `mode`
 //! (modes and arming), `target`, `accept`, `decision` (the typed verdicts), `failsafe` (a pure
 //! state machine whose events the vehicle applies), `allow_list`, `mission`, `commands`,
-//! `parameters`, `ftp`, `streams`, `status` (health, battery, the origin) and `quiet` (refusals
+//! `parameters`, `pilot` (MANUAL_CONTROL and the pilot's modes), `ftp`, `streams`, `status`
+//! (health, battery, the origin) and `quiet` (refusals
 //! at most once a second per reason, the log's share of texts).
 //!
 //! Work that takes longer than a control cycle (re-certifying after a PARAM_SET, writing the
@@ -39,6 +40,7 @@ pub mod mission;
 mod mode;
 pub mod monitor;
 mod parameters;
+mod pilot;
 mod plant;
 mod quiet;
 mod status;
@@ -201,6 +203,8 @@ pub struct Vehicle {
     allow_list: GcsAllowList,
     /// The vehicle's x and y are observed ([`Vehicle::set_horizontal_observed`]).
     horizontal_observed: bool,
+    /// Pilot input (MANUAL_CONTROL) and what the pilot's modes keep of it.
+    pilot: pilot::Pilot,
 }
 
 impl Vehicle {
@@ -250,6 +254,7 @@ impl Vehicle {
             effects: Vec::new(),
             allow_list: GcsAllowList::new(params.security.allowed_gcs()),
             horizontal_observed: true,
+            pilot: pilot::Pilot::default(),
             params,
         };
         if !v.params.security.enforce && !v.params.security.allow_gcs.is_empty() {
@@ -424,6 +429,7 @@ impl Vehicle {
                 };
                 self.ack(MavCmd::MAV_CMD_DO_SET_MODE, r, sender(header));
             }
+            MavMessage::MANUAL_CONTROL(m) => self.handle_manual_control(header, m),
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(m) => self.handle_local_target(m),
             MavMessage::SET_POSITION_TARGET_GLOBAL_INT(m) => self.handle_global_target(m),
             MavMessage::SET_GPS_GLOBAL_ORIGIN(m) => self.handle_set_origin(m),

@@ -9,11 +9,11 @@ use mavlink::dialects::common::{MavModeFlag, MavResult, MavSeverity};
 /// ArduSub flight modes (the numbers QGroundControl and pymavlink's mode mapping expect).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {
-    /// 0: attitude stabilisation from pilot input (not offered: no pilot input here).
+    /// 0: roll and pitch held level, yaw rate from the stick, heading held when it is centred.
     Stabilize,
     /// 1: rate control (not offered).
     Acro,
-    /// 2: depth hold (not offered).
+    /// 2: depth hold (depth and heading by the certified law, forward and lateral sticks).
     AltHold,
     /// 3: fly the uploaded mission.
     Auto,
@@ -23,9 +23,9 @@ pub enum Mode {
     Circle,
     /// 9: go to the surface (z = 0) above the current position.
     Surface,
-    /// 16: hold the position where the mode was entered.
+    /// 16: hold the position where the mode was entered; the sticks move it.
     PosHold,
-    /// 19: thrusters off (no pilot input reaches this endpoint).
+    /// 19: the sticks drive the thrusters directly (off without pilot input).
     Manual,
 }
 
@@ -76,20 +76,27 @@ impl Mode {
         }
     }
 
-    /// Whether this endpoint flies the mode (the others need pilot input it does not have).
+    /// Whether this endpoint flies the mode (ACRO and CIRCLE are not flown).
     pub fn is_offered(self) -> bool {
-        matches!(
-            self,
-            Self::Manual | Self::Guided | Self::PosHold | Self::Surface | Self::Auto
-        )
+        !matches!(self, Self::Acro | Self::Circle)
     }
 
-    /// Whether the PD law drives the thrusters in this mode.
+    /// Whether the PD law flies a target decided by the acceptance point in this mode.
     pub fn is_position_controlled(self) -> bool {
         matches!(
             self,
-            Self::Guided | Self::PosHold | Self::Surface | Self::Auto
+            Self::Guided | Self::PosHold | Self::Surface | Self::Auto | Self::AltHold
         )
+    }
+
+    /// The axes (x, y, z, yaw) the law flies on the target in this mode: all of them in the
+    /// position modes, depth and heading in ALT_HOLD (the pilot has x and y), none elsewhere.
+    pub fn flown_axes(self) -> [bool; 4] {
+        match self {
+            Self::AltHold => [false, false, true, true],
+            m if m.is_position_controlled() => [true; 4],
+            _ => [false; 4],
+        }
     }
 
     /// HEARTBEAT base_mode bits as ArduSub sets them (`ArduSub/GCS_MAVLink_Sub.cpp`,
@@ -132,7 +139,7 @@ impl Vehicle {
         if !mode.is_offered() {
             return Err((
                 MavResult::MAV_RESULT_DENIED,
-                format!("Mode {} needs pilot input: not offered", mode.name()),
+                format!("Mode {} not offered", mode.name()),
             ));
         }
         if mode == Mode::Auto && !self.mission.flyable() {
@@ -159,7 +166,7 @@ impl Vehicle {
                 _ => hold_at(&s),
             };
             if self.armed {
-                self.propose_target(t, mode.name())
+                self.propose_target_on(t, mode.flown_axes(), mode.name())
                     .map_err(|r| (MavResult::MAV_RESULT_DENIED, r.to_string()))?;
             } else {
                 self.acceptance.stand_by(Some(t));
@@ -168,6 +175,7 @@ impl Vehicle {
             self.acceptance.stand_by(None);
         }
         self.mode = mode;
+        self.reset_pilot_heading();
         self.say(
             MavSeverity::MAV_SEVERITY_INFO,
             &format!("Mode {}", mode.name()),
@@ -206,11 +214,12 @@ impl Vehicle {
         }
         self.armed = true;
         self.effects.push(Effect::Armed(true));
+        self.reset_pilot_heading();
         self.say(MavSeverity::MAV_SEVERITY_INFO, "Armed");
         if self.mode.is_position_controlled() {
             // Hold where we are (or keep the mode's target) through the acceptance point.
             let t = self.acceptance.stand_by(None).unwrap_or(hold_at(&s));
-            let _ = self.propose_target(t, "arming hold");
+            let _ = self.propose_target_on(t, self.mode.flown_axes(), "arming hold");
             if self.mode == Mode::Auto {
                 self.start_mission();
             }

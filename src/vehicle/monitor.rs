@@ -98,6 +98,9 @@ pub struct Observation<'a> {
     pub clock: Option<Violation>,
     /// The newest state sample.
     pub state: Option<&'a StateSample>,
+    /// The axes (x, y, z, yaw) the law flies: the speeds and damping of the others (driven by
+    /// the pilot in ALT_HOLD) are not the certificate's.
+    pub flown: [bool; 4],
     /// The law in force.
     pub law: &'a PdLaw,
 }
@@ -171,7 +174,11 @@ pub fn kind(a: &Assumption) -> CheckKind {
 pub fn check(a: &Assumption, obs: &Observation<'_>) -> Reading {
     let state = obs.state;
     let velocity = state.map(|s| s.eta_dot());
-    let speed = |axis: Axis| velocity.map(|v| v[axis.dof()].abs());
+    let speed = |axis: Axis| {
+        velocity
+            .filter(|_| obs.flown[axis.index()])
+            .map(|v| v[axis.dof()].abs())
+    };
     let model = obs.law.model();
     let body_inertia = model.axis_inertia();
     let body_damping = model.axis_damping();

@@ -5,9 +5,9 @@
 //! never answered one by one: a command computed from a sample that had been waiting would fly
 //! old state.
 
-use super::{Dest, Latest, Vehicle};
+use super::{Dest, Latest, Mode, Vehicle};
 use crate::contract::{self, WireCommand};
-use crate::control::StateSample;
+use crate::control::{StateSample, ThrustCommand};
 use mavlink::dialects::common::{MavMessage, MavSeverity};
 use mavlink::MavHeader;
 use nalgebra::Vector3;
@@ -125,10 +125,29 @@ impl Vehicle {
     /// maximum age the vehicle may fly it at (d2: the certificate's bound on the age of the
     /// state behind the force in force).
     fn control_step(&mut self, sample: &StateSample) {
-        let flying =
-            self.armed && self.mode.is_position_controlled() && !self.failsafes.plant_lost();
-        let cmd = match (flying, self.acceptance.target()) {
-            (true, Some(t)) => self.law.step(sample, &t),
+        let flying = self.armed && self.mode.is_offered() && !self.failsafes.plant_lost();
+        let pilot = self.pilot_wrench();
+        let cmd = match (flying, self.mode, self.acceptance.target()) {
+            (false, ..) => self.law.idle(),
+            (true, Mode::Manual, _) => {
+                // ArduSub's MANUAL: the sticks straight to the thrusters.
+                let wrench = pilot.unwrap_or_default();
+                ThrustCommand {
+                    tau: [0.0; 4],
+                    thrusts: self.law.model().allocate(&wrench),
+                    wrench,
+                }
+            }
+            (true, Mode::Stabilize, _) => {
+                let t = self.stabilize_target(sample);
+                let pilot = pilot.unwrap_or_default();
+                self.law
+                    .step_axes(sample, &t, super::pilot::STABILIZE_AXES, &pilot)
+            }
+            (true, m, Some(t)) if m.is_position_controlled() => {
+                let pilot = pilot.unwrap_or_default();
+                self.law.step_axes(sample, &t, m.flown_axes(), &pilot)
+            }
             _ => self.law.idle(),
         };
         self.counters.control_steps += 1;

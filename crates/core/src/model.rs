@@ -317,6 +317,25 @@ impl VehicleModel {
         f
     }
 
+    /// The largest force (N) or moment (N m) each body degree of freedom gets alone from the
+    /// thrusters, the smaller of the two directions: full stick in ArduSub's MANUAL.
+    pub fn axis_capacity(&self) -> [f64; 6] {
+        std::array::from_fn(|j| {
+            let mut s = f64::INFINITY;
+            for i in 0..self.thruster_count() {
+                let a = self.allocation_pinv[(i, j)].abs();
+                if a > 1e-12 {
+                    s = s.min(self.max_forward[i].min(self.max_reverse[i]) / a);
+                }
+            }
+            if s.is_finite() {
+                s
+            } else {
+                0.0
+            }
+        })
+    }
+
     /// Body wrench produced by the given thrusts.
     pub fn wrench(&self, thrusts: &DVector<f64>) -> Vector6<f64> {
         let w = &self.allocation * thrusts;

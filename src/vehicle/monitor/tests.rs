@@ -172,6 +172,7 @@ fn every_assumption_has_one_check_that_fires_on_it_alone() {
             delay: &delay,
             clock: None,
             state: Some(&s),
+            flown: [true; 4],
             law: &law,
         });
         assert_eq!(ok.breach, None, "{which}: broken at rest");
@@ -184,6 +185,7 @@ fn every_assumption_has_one_check_that_fires_on_it_alone() {
                 delay: &delay,
                 clock,
                 state: state.as_ref(),
+                flown: [true; 4],
                 law: &law,
             };
             let r = check(&broken, &obs);
@@ -312,6 +314,7 @@ fn without_a_certificate_the_delay_bounds_are_still_checked() {
         delay: &delay,
         clock: None,
         state: Some(&s),
+        flown: [true; 4],
         law: &law,
     });
     let b = status.breach.unwrap();

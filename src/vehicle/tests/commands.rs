@@ -20,11 +20,11 @@ fn unknown_and_misaddressed_commands() {
         [0.5, 0., 0., 0., 0., 0., 0.],
     );
     assert_eq!(ack, Some(MavResult::MAV_RESULT_DENIED));
-    let (ack, _) = r.long(MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 2.0, 0., 0., 0., 0., 0.]);
+    let (ack, _) = r.long(MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 1.0, 0., 0., 0., 0., 0.]);
     assert_eq!(
         ack,
         Some(MavResult::MAV_RESULT_DENIED),
-        "ALT_HOLD is not offered"
+        "ACRO is not offered"
     );
 }
 

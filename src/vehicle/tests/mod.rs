@@ -7,6 +7,7 @@ mod commands;
 mod ftp;
 mod mission;
 mod parameters;
+mod pilot;
 mod plant;
 mod status;
 mod status_text;

@@ -162,7 +162,28 @@ impl PdLaw {
     /// One control step: PD term, `F = R^T tau` and the yaw moment `R^T [0, 0, tau_yaw]`,
     /// the stabiliser's roll and pitch moments, compensation, allocation.
     pub fn step(&self, sample: &StateSample, target: &Target) -> ThrustCommand {
-        let tau = self.pd_term(sample, target);
+        self.step_axes(sample, target, [true; 4], &Vector6::zeros())
+    }
+
+    /// [`Self::step`] on the axes in `flown` only (x, y, z, yaw), with the pilot's body wrench
+    /// `pilot` (surge, sway, heave forces, roll, pitch, yaw moments) added: the PD term is 0
+    /// on an axis not flown, the compensation of the weight and buoyancy is added only when z
+    /// is flown (and the yaw restoring moment when yaw is), and the stabiliser always acts.
+    /// ArduSub's ALT_HOLD likewise flies depth and heading and passes the forward and lateral
+    /// sticks through (`ArduSub/mode_althold.cpp`).
+    pub fn step_axes(
+        &self,
+        sample: &StateSample,
+        target: &Target,
+        flown: [bool; 4],
+        pilot: &Vector6<f64>,
+    ) -> ThrustCommand {
+        let mut tau = self.pd_term(sample, target);
+        for (t, f) in tau.iter_mut().zip(flown) {
+            if !f {
+                *t = 0.0;
+            }
+        }
         let (phi, theta, psi) = (sample.eta[3], sample.eta[4], sample.eta[5]);
         let rt = crate::model::rotation(phi, theta, psi).transpose();
         let force = rt * Vector3::new(tau[0], tau[1], tau[2]);
@@ -172,7 +193,16 @@ impl PdLaw {
         // The stabiliser holds roll and pitch; their restoring moments are left to act.
         g[3] = 0.0;
         g[4] = 0.0;
-        let wrench = Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z) + g;
+        if !flown[2] {
+            g[0] = 0.0;
+            g[1] = 0.0;
+            g[2] = 0.0;
+        }
+        if !flown[3] {
+            g[5] = 0.0;
+        }
+        let wrench =
+            Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z) + g + pilot;
         let thrusts = self.model.allocate(&wrench);
         ThrustCommand {
             tau,

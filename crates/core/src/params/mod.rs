@@ -12,6 +12,7 @@ mod delay_spec;
 mod error;
 mod link;
 mod origin;
+mod pilot;
 mod sections;
 mod vehicle;
 
@@ -21,6 +22,7 @@ pub use control::{AttitudeParams, ControlParams, DelayBounds};
 pub use error::ParamsError;
 pub(crate) use error::{finite, in_range, non_negative, positive};
 pub use origin::{OriginParams, PositionFix};
+pub use pilot::{PilotInputAction, PilotParams};
 pub use sections::{FailsafeAction, FailsafeParams, SecurityParams, SitlParams, StreamParams};
 pub use vehicle::{ThrusterParams, VehicleParams};
 
@@ -60,6 +62,11 @@ pub struct Params {
     pub streams: StreamParams,
     /// Which ground stations may change state (SYSID_MYGCS, SYSID_ENFORCE).
     pub security: SecurityParams,
+    /// Pilot input (MANUAL_CONTROL): ArduSub's joystick gains, pilot speeds and the
+    /// pilot-input failsafe. Optional: a file without it gets ArduSub's defaults, which are
+    /// what an ArduSub vehicle does out of the box.
+    #[serde(default)]
+    pub pilot: PilotParams,
     /// The default origin of the global frame (optional, unlike every other section: a real
     /// vehicle's navigation may provide it, and without one there is simply no global
     /// position, which is never unsafe).
@@ -115,6 +122,7 @@ impl Params {
         self.failsafe.validate()?;
         self.streams.validate()?;
         self.security.validate()?;
+        self.pilot.validate()?;
         if let Some(o) = &self.origin {
             o.validate()?;
         }

@@ -1,0 +1,78 @@
+//! Joystick piloting with real pymavlink MANUAL_CONTROL (tests/python/pilot_input.py) against
+//! `rovbridge sim` and the real rov-sitl: MANUAL, STABILIZE, ALT_HOLD (depth within 0.1 m while
+//! the sticks push x and yaw), POSHOLD, the pilot-input failsafe (FS_PILOT_INPUT,
+//! FS_PILOT_TIMEOUT) and ArduSub's joystick parameters read and set through pymavlink.
+//!
+//! The flights run in real time, not in lockstep: a pilot's sticks and the pilot-input timeout
+//! live on the wall clock (in lockstep the vehicle's clock runs hundreds of times faster than
+//! the 20 Hz of MANUAL_CONTROL). On a loaded machine a scheduling hiccup breaks the certified
+//! force-age bound, so the certificate failsafe is set to warn (FS_DLY_ENABLE 1), as in
+//! tests/level_flight.rs: these tests are about the pilot's modes, not that failsafe.
+//!
+//! Before pilot input existed, every scenario failed: MANUAL_CONTROL was ignored (the vehicle
+//! never moved in MANUAL), STABILIZE and ALT_HOLD were DENIED, and no JS_* / PILOT_* / FS_PILOT_*
+//! parameter was listed. Each test runs on a scratch copy of params/bluerov2.toml.
+
+use rovbridge_testkit as common;
+
+use common::*;
+use std::time::Duration;
+
+/// Runs `scenario` against a fresh `rovbridge sim` in real time; panics with the script's output
+/// on failure.
+async fn fly(scenario: &str) {
+    let params = scratch_params(&format!("pilot-{scenario}"));
+    let text = std::fs::read_to_string(&params).unwrap();
+    let warn = text.replacen("delay_action = \"hold\"", "delay_action = \"warn\"", 1);
+    assert_ne!(text, warn, "the delay failsafe is set in the file");
+    std::fs::write(&params, warn).unwrap();
+    let args = sim_args(&params, "udpin:127.0.0.1:0", &[]);
+    let sim = spawn_ready(&rovbridge_bin(), &args).await;
+    let gcs = ready_field(&sim.ready, "gcs");
+    let out = tokio::process::Command::new(python())
+        .arg(root().join("tests/python/pilot_input.py"))
+        .args([scenario, "--connect", &format!("udpout:{gcs}")])
+        .kill_on_drop(true)
+        .output();
+    let out = tokio::time::timeout(Duration::from_secs(240), out)
+        .await
+        .expect("pilot_input.py finishes")
+        .expect("python runs");
+    sim.stop().await;
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success() && stdout.contains(&format!("PASS {scenario}")),
+        "pilot_input.py {scenario} failed:\n{stdout}\n{stderr}"
+    );
+}
+
+#[tokio::test]
+async fn manual_sticks_drive_the_thrusters() {
+    fly("manual").await;
+}
+
+#[tokio::test]
+async fn stabilize_turns_with_the_yaw_stick_and_holds_the_heading() {
+    fly("stabilize").await;
+}
+
+#[tokio::test]
+async fn alt_hold_keeps_the_depth_within_a_decimetre_while_the_sticks_push_x_and_yaw() {
+    fly("althold").await;
+}
+
+#[tokio::test]
+async fn poshold_sticks_move_the_held_position() {
+    fly("poshold").await;
+}
+
+#[tokio::test]
+async fn pilot_input_timeout_warns_or_disarms() {
+    fly("timeout").await;
+}
+
+#[tokio::test]
+async fn ardusub_pilot_parameters_are_listed_read_and_set() {
+    fly("params").await;
+}
