@@ -8,11 +8,14 @@
 //! wall clock. The clock only moves forward: a sample that arrives late (link delay, reordering)
 //! leaves it where it is, a newer one moves it up to its stamp.
 //!
-//! `rovbridge sim --lockstep` keeps the wall clock: its simulator runs unpaced (hundreds of times
-//! real time), and on its clock a ground station on the wall clock would miss every timer (its
-//! heartbeats hundreds of simulated seconds apart: the GCS failsafe; a mission upload abandoned
-//! after five 1 s retries in milliseconds). Lockstep on one clock is the mission runner's
-//! (`rovbridge sim --lockstep --mission`), whose ground station is on the simulated clock too.
+//! `rovbridge sim --lockstep` is on the simulated clock too, and only on it ([`BridgeClock::Lockstep`]):
+//! the newest state stamp, standing still between samples as the simulator does while it waits
+//! for the bridge's command, so that every timer of the bridge falls on the same sample in every
+//! run. A ground station on the wall clock follows it because the simulator is paced: `rov-sitl
+//! --lockstep --speedup N` never runs ahead of N times the wall clock (`rovbridge sim` passes its
+//! `--speedup`, default 1), as ArduPilot's SITL runs lockstep with its physics waiting on the
+//! autopilot and `--speedup` capping it. The in-process mission runner (`rovbridge sim --lockstep
+//! --mission`) puts its ground station on the simulated clock as well and runs unpaced.
 //!
 //! [`SimClock`] is pure (the wall instant is passed in), so it is tested without sleeping.
 
@@ -55,6 +58,17 @@ impl SimClock {
     }
 }
 
+/// Which clock a run's vehicle is on ([`BridgeClock::start`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ClockSource {
+    /// The monotonic wall clock (`rovbridge run`).
+    Wall,
+    /// The simulator's, running at this speed-up between its state stamps (`rovbridge sim`).
+    Simulated(f64),
+    /// The simulator's in lockstep: the newest state stamp (`rovbridge sim --lockstep`).
+    Lockstep,
+}
+
 /// The clock a run's vehicle is given.
 #[derive(Debug, Clone)]
 pub enum BridgeClock {
@@ -62,14 +76,20 @@ pub enum BridgeClock {
     Wall(Instant),
     /// The simulated vehicle's clock (`rovbridge sim`).
     Simulated(SimClock),
+    /// The simulated vehicle's clock in lockstep: the newest stamp seen, standing still between
+    /// samples (`rovbridge sim --lockstep`). No wall time enters it.
+    Lockstep(Duration),
 }
 
 impl BridgeClock {
-    /// The simulated vehicle's clock at `speedup`, or the wall clock for `None`, at zero now.
-    pub fn start(speedup: Option<f64>) -> Self {
-        match speedup {
-            Some(speedup) => Self::Simulated(SimClock::new(speedup, Instant::now())),
-            None => Self::Wall(Instant::now()),
+    /// The clock of `source`, at zero now.
+    pub fn start(source: ClockSource) -> Self {
+        match source {
+            ClockSource::Wall => Self::Wall(Instant::now()),
+            ClockSource::Simulated(speedup) => {
+                Self::Simulated(SimClock::new(speedup, Instant::now()))
+            }
+            ClockSource::Lockstep => Self::Lockstep(Duration::ZERO),
         }
     }
 
@@ -78,13 +98,22 @@ impl BridgeClock {
         match self {
             Self::Wall(start) => start.elapsed(),
             Self::Simulated(c) => c.now_at(Instant::now()),
+            Self::Lockstep(t) => *t,
         }
     }
 
-    /// A message from the plant: a state sample's stamp moves a simulated clock.
+    /// A message from the plant: a state sample's stamp moves a simulated clock (the contract's
+    /// ODOMETRY, or ArduSub's ATTITUDE, whose time_boot_ms is the vehicle's clock).
     pub fn observe_plant(&mut self, msg: &MavMessage) {
-        if let (Self::Simulated(c), MavMessage::ODOMETRY(o)) = (self, msg) {
-            c.observe_stamp(Duration::from_micros(o.time_usec), Instant::now());
+        let stamp = match msg {
+            MavMessage::ODOMETRY(o) => Duration::from_micros(o.time_usec),
+            MavMessage::ATTITUDE(a) => Duration::from_millis(u64::from(a.time_boot_ms)),
+            _ => return,
+        };
+        match self {
+            Self::Wall(_) => {}
+            Self::Simulated(c) => c.observe_stamp(stamp, Instant::now()),
+            Self::Lockstep(t) => *t = (*t).max(stamp),
         }
     }
 
@@ -92,7 +121,7 @@ impl BridgeClock {
     /// after each control step, so that streams and timers follow the samples (at a large
     /// speed-up several samples pass between two wall-clock ticks).
     pub fn is_simulated(&self) -> bool {
-        matches!(self, Self::Simulated(_))
+        !matches!(self, Self::Wall(_))
     }
 }
 
@@ -114,5 +143,34 @@ mod tests {
         // A late (older) stamp leaves it alone.
         c.observe_stamp(S(4.0), t0 + S(1.0));
         assert_eq!(c.now_at(t0 + S(1.0)), S(5.0));
+    }
+
+    fn odometry(stamp_us: u64) -> MavMessage {
+        MavMessage::ODOMETRY(mavlink::dialects::common::ODOMETRY_DATA {
+            time_usec: stamp_us,
+            ..Default::default()
+        })
+    }
+
+    #[test]
+    fn lockstep_is_the_newest_stamp_and_stands_still_between_samples() {
+        let mut c = BridgeClock::start(ClockSource::Lockstep);
+        assert_eq!(c.now(), Duration::ZERO);
+        c.observe_plant(&odometry(20_000));
+        assert_eq!(c.now(), S(0.02));
+        // No wall time enters it.
+        std::thread::sleep(Duration::from_millis(5));
+        assert_eq!(c.now(), S(0.02));
+        // A late sample leaves it; ArduSub's ATTITUDE moves it.
+        c.observe_plant(&odometry(10_000));
+        assert_eq!(c.now(), S(0.02));
+        c.observe_plant(&MavMessage::ATTITUDE(
+            mavlink::dialects::common::ATTITUDE_DATA {
+                time_boot_ms: 40,
+                ..Default::default()
+            },
+        ));
+        assert_eq!(c.now(), S(0.04));
+        assert!(c.is_simulated());
     }
 }

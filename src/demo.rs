@@ -2,11 +2,16 @@
 //! over a real loopback UDP link exactly as pymavlink or QGroundControl would: waits for the
 //! heartbeat, a healthy vehicle and a measured link delay, switches to GUIDED, arms, sends one position target and
 //! reports the distance until the vehicle arrives.
+//!
+//! Its clock is the vehicle's, as ArduPilot's autotest times its waits by the vehicle's
+//! `time_boot_ms` (`get_sim_time`): the timeout, the progress lines and the times it reports are
+//! simulated seconds, so that a sped-up or lockstep run takes the same simulated time as a real
+//! time one. Only a vehicle that falls silent for [`SILENCE`] of wall time ends it on the wall
+//! clock.
 
 use crate::link::{Encoder, Link};
 use mavlink::dialects::common::*;
 use std::time::Duration;
-use tokio::time::Instant;
 
 /// The demo target: NED position (m) and yaw (deg).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -35,16 +40,32 @@ impl std::str::FromStr for DemoTarget {
     }
 }
 
+/// The longest the vehicle may say nothing (wall time) before the demo gives up on it.
+pub const SILENCE: Duration = Duration::from_secs(10);
+
+/// What the demo measured, in the vehicle's clock.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Arrival {
+    /// When the target was sent (s of time_boot_ms).
+    pub target_sent_s: f64,
+    /// When the vehicle was within the tolerance (s of time_boot_ms).
+    pub arrived_s: f64,
+    /// Its distance then (m).
+    pub distance: f32,
+}
+
 /// Flies `target` through `link` (the ground-station side of a loopback link to the bridge).
-/// Returns when the vehicle is within `tolerance` m, or fails with the reason.
+/// Returns when the vehicle is within `tolerance` m, or fails with the reason; `timeout` is in
+/// the vehicle's (simulated) seconds.
 pub async fn fly(
     mut link: Link,
     target: DemoTarget,
     tolerance: f32,
     timeout: Duration,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<Arrival> {
     let mut enc = Encoder::new(255, 190);
-    let deadline = Instant::now() + timeout;
+    let mut clock = VehicleTime::default();
+    let deadline = timeout;
     let mut send = |link: &Link, m: MavMessage| {
         link.tx.send_frame(&enc.encode(&m));
     };
@@ -52,7 +73,7 @@ pub async fn fly(
     //    certificate cannot decide a target before).
     let (mut healthy, mut positioned, mut measured) = (false, false, false);
     while !(healthy && positioned && measured) {
-        match next(&mut link, deadline).await? {
+        match next(&mut link, &mut clock, deadline).await? {
             MavMessage::HEARTBEAT(h) => healthy = h.system_status != MavState::MAV_STATE_CRITICAL,
             MavMessage::LOCAL_POSITION_NED(_) => positioned = true,
             MavMessage::NAMED_VALUE_FLOAT(n) => {
@@ -78,7 +99,7 @@ pub async fn fly(
             }),
         );
         loop {
-            if let MavMessage::COMMAND_ACK(a) = next(&mut link, deadline).await? {
+            if let MavMessage::COMMAND_ACK(a) = next(&mut link, &mut clock, deadline).await? {
                 if a.command == command {
                     anyhow::ensure!(
                         a.result == MavResult::MAV_RESULT_ACCEPTED,
@@ -90,8 +111,9 @@ pub async fn fly(
             }
         }
     }
+    let target_sent_s = clock.secs();
     println!(
-        "demo: GUIDED and armed; target {:?} yaw {} deg",
+        "demo: GUIDED and armed at t={target_sent_s:.3} s; target {:?} yaw {} deg",
         target.xyz, target.yaw_deg
     );
     // 3. The target, then the distance until arrival.
@@ -109,9 +131,9 @@ pub async fn fly(
             ..Default::default()
         }),
     );
-    let mut last = Instant::now() - Duration::from_secs(1);
+    let mut last: Option<f64> = None;
     loop {
-        match next(&mut link, deadline).await? {
+        match next(&mut link, &mut clock, deadline).await? {
             MavMessage::STATUSTEXT(s) => {
                 let text = String::from_utf8_lossy(&s.text[..])
                     .trim_end_matches('\0')
@@ -124,13 +146,21 @@ pub async fn fly(
                     + (p.y - target.xyz[1]).powi(2)
                     + (p.z - target.xyz[2]).powi(2))
                 .sqrt();
-                if last.elapsed() >= Duration::from_millis(500) {
-                    println!("demo: distance {d:.3} m");
-                    last = Instant::now();
+                let t = clock.secs();
+                if last.is_none_or(|l| t - l >= 0.5) {
+                    println!("demo: distance {d:.3} m at t={t:.3} s");
+                    last = Some(t);
                 }
                 if d < tolerance {
-                    println!("demo: arrived, distance {d:.3} m");
-                    return Ok(());
+                    println!(
+                        "demo: arrived, distance {d:.3} m at t={t:.3} s simulated, {:.3} s after the target",
+                        t - target_sent_s
+                    );
+                    return Ok(Arrival {
+                        target_sent_s,
+                        arrived_s: t,
+                        distance: d,
+                    });
                 }
             }
             _ => {}
@@ -138,12 +168,50 @@ pub async fn fly(
     }
 }
 
-async fn next(link: &mut Link, deadline: Instant) -> anyhow::Result<MavMessage> {
+/// The vehicle's clock as its messages tell it: the newest time_boot_ms seen.
+#[derive(Debug, Default)]
+struct VehicleTime {
+    boot_ms: u32,
+}
+
+impl VehicleTime {
+    fn observe(&mut self, msg: &MavMessage) {
+        let ms = match msg {
+            MavMessage::LOCAL_POSITION_NED(m) => m.time_boot_ms,
+            MavMessage::ATTITUDE(m) => m.time_boot_ms,
+            MavMessage::SYSTEM_TIME(m) => m.time_boot_ms,
+            MavMessage::NAMED_VALUE_FLOAT(m) => m.time_boot_ms,
+            MavMessage::GLOBAL_POSITION_INT(m) => m.time_boot_ms,
+            _ => return,
+        };
+        self.boot_ms = self.boot_ms.max(ms);
+    }
+
+    fn secs(&self) -> f64 {
+        f64::from(self.boot_ms) * 1e-3
+    }
+}
+
+/// The vehicle's next message; fails once the vehicle's clock passes `deadline` or the vehicle
+/// is silent for [`SILENCE`].
+async fn next(
+    link: &mut Link,
+    clock: &mut VehicleTime,
+    deadline: Duration,
+) -> anyhow::Result<MavMessage> {
     loop {
-        let m = tokio::time::timeout_at(deadline, link.rx.recv())
+        anyhow::ensure!(
+            clock.secs() <= deadline.as_secs_f64(),
+            "demo timed out after {:.0} s of vehicle time",
+            deadline.as_secs_f64()
+        );
+        let m = tokio::time::timeout(SILENCE, link.rx.recv())
             .await
-            .map_err(|_| anyhow::anyhow!("demo timed out"))??;
+            .map_err(|_| {
+                anyhow::anyhow!("demo: the vehicle said nothing for {} s", SILENCE.as_secs())
+            })??;
         if m.header.system_id == 1 {
+            clock.observe(&m.message);
             return Ok(m.message);
         }
     }

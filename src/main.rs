@@ -265,21 +265,27 @@ async fn sim(a: SimArgs) -> anyhow::Result<()> {
     };
     let mut services = services(&a.common)?;
     services.plant_protocol = protocol;
-    // One clock per run: the bridge's is the simulated vehicle's, in real time and sped up
-    // (not in lockstep: see rovbridge::clock).
-    services.sim_clock = (!a.lockstep).then_some(a.speedup);
+    // One clock per run: the bridge's is the simulated vehicle's, in real time, sped up and in
+    // lockstep (see rovbridge::clock).
+    services.sim_clock = if a.lockstep {
+        rovbridge::clock::ClockSource::Lockstep
+    } else {
+        rovbridge::clock::ClockSource::Simulated(a.speedup)
+    };
     let gcs = secure_gcs(gcs, &a.common, &services, &vehicle)?;
     println!("rovbridge ready gcs={} plant={}", gcs.local, plant.local);
     let demo_done = async {
         match demo {
             Some((station, target)) => {
+                // 120 s of the vehicle's (simulated) clock.
                 let r = rovbridge::demo::fly(
                     station,
                     target,
                     0.05,
                     std::time::Duration::from_secs(120),
                 )
-                .await;
+                .await
+                .map(|_| ());
                 Some(r)
             }
             None => std::future::pending().await,

@@ -4,6 +4,10 @@
 //! Lockstep: the simulator owns time. It runs the physics to the next event; when a state
 //! sample is delivered it waits (in wall time, simulated time frozen) for the bridge's command
 //! for that sample, so the bridge's compute time costs no simulated time and runs repeat.
+//! `--speedup N` caps a lockstep run at N simulated seconds per wall second (as ArduPilot's
+//! SITL runs lockstep with its physics waiting on the autopilot and `--speedup` capping the
+//! pace, SIM_Aircraft.cpp `sync_frame_time`): a ground station on the wall clock can follow it.
+//! Without `--speedup` lockstep runs as fast as the bridge answers.
 
 use anyhow::Context;
 use clap::Parser;
@@ -31,9 +35,10 @@ struct Args {
     /// Lockstep with the bridge instead of real time.
     #[arg(long)]
     lockstep: bool,
-    /// Real-time speed-up factor.
-    #[arg(long, default_value_t = 1.0)]
-    speedup: f64,
+    /// Real-time speed-up factor (default 1); in lockstep the largest pace (default: none, as
+    /// fast as the bridge answers).
+    #[arg(long)]
+    speedup: Option<f64>,
     /// Stop after this many simulated seconds.
     #[arg(long)]
     duration: Option<f64>,
@@ -91,7 +96,10 @@ fn main() -> anyhow::Result<()> {
     params
         .validate()
         .context("parameters after command-line overrides")?;
-    if !(args.speedup > 0.0 && args.speedup.is_finite()) {
+    if args
+        .speedup
+        .is_some_and(|s| !(s > 0.0 && s.is_finite()))
+    {
         anyhow::bail!("--speedup must be > 0");
     }
     let rt = tokio::runtime::Builder::new_current_thread()
@@ -151,9 +159,14 @@ async fn run(args: Args, params: Params) -> anyhow::Result<()> {
     };
     let end: Option<Nanos> = args.duration.map(|s| (s * 1e9) as Nanos);
     let wall0 = Instant::now();
+    let speedup = args.speedup.unwrap_or(1.0);
     let sim_now_wall = |w: Instant| -> Nanos {
-        (w.duration_since(wall0).as_secs_f64() * args.speedup * 1e9) as Nanos
+        (w.duration_since(wall0).as_secs_f64() * speedup * 1e9) as Nanos
     };
+    let mut pace = args
+        .speedup
+        .filter(|_| args.lockstep)
+        .map(|s| Pace::new(s, Instant::now()));
     tokio::pin!(shutdown);
     loop {
         if end.is_some_and(|e| sim.now() >= e) {
@@ -161,6 +174,12 @@ async fn run(args: Args, params: Params) -> anyhow::Result<()> {
         }
         let next = end.map_or(sim.next_event(), |e| sim.next_event().min(e));
         if args.lockstep {
+            if let Some(pace) = &mut pace {
+                tokio::select! {
+                    _ = &mut shutdown => break,
+                    _ = pace.wait_for(next) => {}
+                }
+            }
             for d in sim.advance_to(next) {
                 link.tx.send_frame(&d.bytes);
                 record(&sim, &d, &mut traj)?;
@@ -201,7 +220,7 @@ async fn run(args: Args, params: Params) -> anyhow::Result<()> {
                 }
             }
         } else {
-            let wake = wall0 + Duration::from_secs_f64(next as f64 * 1e-9 / args.speedup);
+            let wake = wall0 + Duration::from_secs_f64(next as f64 * 1e-9 / speedup);
             tokio::select! {
                 _ = &mut shutdown => break,
                 _ = tokio::time::sleep_until(wake) => {
@@ -239,6 +258,41 @@ async fn run(args: Args, params: Params) -> anyhow::Result<()> {
         w.flush()?;
     }
     finish(&mut sim, &mut log)
+}
+
+/// The cap on a lockstep run's pace: simulated time never runs ahead of `speedup` times the
+/// wall clock. A lag behind that pace (the simulator waited for the bridge) is made up while
+/// it stays under [`Pace::MAX_LAG`]; a longer one moves the anchor instead, so that the run does
+/// not catch up in a burst a ground station on the wall clock could not follow.
+struct Pace {
+    speedup: f64,
+    /// Simulated time (ns) at a wall instant.
+    anchor: (Nanos, Instant),
+}
+
+impl Pace {
+    /// The largest lag (wall time) made up by running faster than the cap.
+    const MAX_LAG: Duration = Duration::from_millis(100);
+
+    fn new(speedup: f64, start: Instant) -> Self {
+        Self {
+            speedup,
+            anchor: (0, start),
+        }
+    }
+
+    /// Sleeps until simulated time `t` (ns) is due; moves the anchor to now if it is overdue by
+    /// more than [`Pace::MAX_LAG`].
+    async fn wait_for(&mut self, t: Nanos) {
+        let (sim, at) = self.anchor;
+        let wake = at + Duration::from_secs_f64(t.saturating_sub(sim) as f64 * 1e-9 / self.speedup);
+        let now = Instant::now();
+        if wake > now {
+            tokio::time::sleep_until(wake).await;
+        } else if now - wake > Self::MAX_LAG {
+            self.anchor = (t, now);
+        }
+    }
 }
 
 /// Appends the plant's state to the trajectory CSV when `d` carries a state sample.

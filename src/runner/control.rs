@@ -53,8 +53,8 @@ pub(super) struct ControlServices {
     pub counters: Arc<QueueCounters>,
     /// The translator for a vehicle that does not speak the contract (ArduSub).
     pub plant_protocol: Option<Box<dyn PlantProtocol>>,
-    /// The simulator's speed-up when the bridge runs on the simulated clock.
-    pub sim_clock: Option<f64>,
+    /// Which clock the vehicle is on.
+    pub sim_clock: crate::clock::ClockSource,
 }
 
 /// Everything the control thread owns.

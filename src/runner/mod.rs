@@ -81,11 +81,11 @@ pub struct Services {
     /// The translator for a vehicle that does not speak the plant-link contract (ArduSub);
     /// `None`: the contract.
     pub plant_protocol: Option<Box<dyn PlantProtocol>>,
-    /// The vehicle's clock: the simulator's, running at this speed-up between its state stamps
-    /// (`rovbridge sim` in real time), or the monotonic wall clock for `None` ([`BridgeClock`]).
+    /// The vehicle's clock: the monotonic wall clock (`rovbridge run`), or the simulator's, in
+    /// real time or sped up, or in lockstep (`rovbridge sim`; [`BridgeClock`]).
     ///
     /// [`BridgeClock`]: crate::clock::BridgeClock
-    pub sim_clock: Option<f64>,
+    pub sim_clock: crate::clock::ClockSource,
 }
 
 impl Default for Services {
@@ -108,7 +108,7 @@ impl Default for Services {
             armed: watch::Sender::new(false),
             gcs_reopen: None,
             plant_protocol: None,
-            sim_clock: None,
+            sim_clock: crate::clock::ClockSource::Wall,
         }
     }
 }
