@@ -2,7 +2,8 @@
 //! 1. a 10-minute mission (16 waypoints on a 4 m square, 21 s hold each, ~600 s simulated)
 //!    flown by `rovbridge sim --lockstep --mission` in process: simulated seconds per wall second
 //!    and per CPU second (the machine may be shared);
-//! 2. a 20-run sweep of the same mission (`--repeat 20`, a 20..60 ms delay walk) on every core.
+//! 2. a 20-run sweep of the same mission (`--repeat 20`, a 20..60 ms delay walk) on every core;
+//! 3. a 20-run sweep over link seeds and plant corners (`--repeat 5 --plant-corners`).
 //!
 //! Run: `cargo bench --bench mission` (goal: at least 500x for the single mission).
 
@@ -45,7 +46,7 @@ fn long_plan() -> String {
     .to_string()
 }
 
-fn fly(name: &str, repeat: u32, delay: &[&str]) -> (f64, f64, f64, i32) {
+fn fly(name: &str, repeat: u32, corners: bool, delay: &[&str]) -> (f64, f64, f64, i32) {
     let dir = std::env::temp_dir().join(format!("rovbridge-bench-mission-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let plan = dir.join("long.plan");
@@ -62,6 +63,7 @@ fn fly(name: &str, repeat: u32, delay: &[&str]) -> (f64, f64, f64, i32) {
         report: vec![report.clone()],
         trajectory: None,
         repeat,
+        plant_corners: corners,
     };
     let setup = SimSetup {
         params: root().join("params/bluerov2.toml"),
@@ -93,15 +95,21 @@ fn main() {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     println!("| run | simulated s | wall s | sim s / wall s | sim s / CPU s | exit |");
     println!("|---|---|---|---|---|---|");
-    let (sim, wall, cpu, code) = fly("one", 1, &[]);
+    let (sim, wall, cpu, code) = fly("one", 1, false, &[]);
     println!(
         "| 10-minute mission, lockstep | {sim:.1} | {wall:.2} | {:.0}x | {:.0}x | {code} |",
         sim / wall,
         sim / cpu
     );
-    let (sim, wall, cpu, code) = fly("sweep", 20, &["walk:20..60:0.05"]);
+    let (sim, wall, cpu, code) = fly("sweep", 20, false, &["walk:20..60:0.05"]);
     println!(
         "| 20-run sweep on {cores} cores | {sim:.1} | {wall:.2} | {:.0}x | {:.0}x | {code} |",
+        sim / wall,
+        sim / cpu
+    );
+    let (sim, wall, cpu, code) = fly("corners", 5, true, &["walk:20..60:0.05"]);
+    println!(
+        "| 5 seeds x 4 plant corners on {cores} cores | {sim:.1} | {wall:.2} | {:.0}x | {:.0}x | {code} |",
         sim / wall,
         sim / cpu
     );

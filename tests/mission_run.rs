@@ -211,6 +211,53 @@ fn a_sweep_reports_every_seed_and_the_worst() {
 }
 
 #[test]
+fn a_sweep_over_plant_corners_names_the_worst_corner() {
+    let r = fly(
+        "mission-corners",
+        &mission("three_waypoints.plan"),
+        &["--repeat", "2", "--seed", "5", "--plant-corners"],
+    );
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.report_text);
+    let runs = r.report["runs"].as_array().unwrap();
+    // Two seeds at each of the four corners: inertia and damping at 0.9 and 1.1 (the
+    // certificate's ranges with its 10 % plant margin).
+    assert_eq!(runs.len(), 8, "{}", r.report_text);
+    let corner = |v: &serde_json::Value| {
+        let p = &v["plant"];
+        (
+            (p["inertia"].as_f64().unwrap() * 100.0).round() as i64,
+            (p["damping"].as_f64().unwrap() * 100.0).round() as i64,
+        )
+    };
+    let mut seen: Vec<_> = runs.iter().map(corner).collect();
+    seen.sort();
+    seen.dedup();
+    assert_eq!(seen, [(90, 90), (90, 110), (110, 90), (110, 110)]);
+    // The worst run is one of them and says which; all passed, so it is the one with the
+    // largest delay, then tilt, then flight time (Report::badness).
+    let worst = &r.report["worst"];
+    let key = |v: &serde_json::Value| {
+        (
+            v["max_delay_ms"].as_f64().unwrap(),
+            v["max_tilt_deg"].as_f64().unwrap(),
+            v["sim_time_s"].as_f64().unwrap(),
+        )
+    };
+    let top = runs
+        .iter()
+        .max_by(|a, b| key(a).partial_cmp(&key(b)).unwrap())
+        .unwrap();
+    assert_eq!(corner(worst), corner(top), "{}", r.report_text);
+    assert_eq!(worst["seed"], top["seed"], "{}", r.report_text);
+    assert!(r.stdout.contains("8/8 runs passed"), "{}", r.stdout);
+    assert!(r.stdout.contains(", plant inertia x"), "{}", r.stdout);
+    // The corners change the flight: not all eight runs take the same time.
+    let mut times: Vec<_> = runs.iter().map(|v| v["sim_time_s"].to_string()).collect();
+    times.dedup();
+    assert!(times.len() > 1, "{}", r.report_text);
+}
+
+#[test]
 fn a_broken_speed_envelope_fails_as_envelope() {
     let r = fly(
         "mission-envelope",

@@ -96,10 +96,7 @@ fn main() -> anyhow::Result<()> {
     params
         .validate()
         .context("parameters after command-line overrides")?;
-    if args
-        .speedup
-        .is_some_and(|s| !(s > 0.0 && s.is_finite()))
-    {
+    if args.speedup.is_some_and(|s| !(s > 0.0 && s.is_finite())) {
         anyhow::bail!("--speedup must be > 0");
     }
     let rt = tokio::runtime::Builder::new_current_thread()
@@ -160,9 +157,8 @@ async fn run(args: Args, params: Params) -> anyhow::Result<()> {
     let end: Option<Nanos> = args.duration.map(|s| (s * 1e9) as Nanos);
     let wall0 = Instant::now();
     let speedup = args.speedup.unwrap_or(1.0);
-    let sim_now_wall = |w: Instant| -> Nanos {
-        (w.duration_since(wall0).as_secs_f64() * speedup * 1e9) as Nanos
-    };
+    let sim_now_wall =
+        |w: Instant| -> Nanos { (w.duration_since(wall0).as_secs_f64() * speedup * 1e9) as Nanos };
     let mut pace = args
         .speedup
         .filter(|_| args.lockstep)

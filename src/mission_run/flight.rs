@@ -340,6 +340,7 @@ pub fn fly(
         max_tilt_deg: round(max_tilt.to_degrees(), 3),
         max_speed_mps: round(max_speed, 4),
         failsafes,
+        plant: None,
     };
     Ok(Flight {
         report,

@@ -9,9 +9,11 @@
 //! or the mission not done in time, 11 a refusal, 12 a failsafe, 13 the envelope broken.
 //!
 //! `--repeat N` flies the mission N times with the link seeds S, S+1, ... on every core and
-//! reports the worst run.
+//! reports the worst run; with `--plant-corners` each seed is flown at each corner of the plant
+//! ranges the certificate claims ([`corners`]), and the worst run names its corner.
 
 pub mod client;
+pub mod corners;
 pub mod flight;
 pub mod plan;
 pub mod report;
@@ -63,6 +65,11 @@ pub struct MissionArgs {
     /// report the worst run.
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub repeat: u32,
+    /// Also vary the simulated plant: fly each seed at each of the four corners of the
+    /// certificate's inertia and damping ranges (the bridge keeps its nominal model), and report
+    /// the worst run with its corner.
+    #[arg(long)]
+    pub plant_corners: bool,
 }
 
 fn parse_lat_lon(s: &str) -> Result<[f64; 2], String> {
@@ -138,14 +145,17 @@ pub fn run(args: &MissionArgs, setup: &SimSetup) -> anyhow::Result<i32> {
             .map(|g| Box::new(g) as Box<dyn crate::vehicle::TargetGate>)
     };
     let far = too_far(&plan, &origin, args.max_plan_distance).map_err(anyhow::Error::msg)?;
-    let fly_seed = |seed: u64| -> anyhow::Result<Flight> {
-        let mut p = sim_params.clone();
-        p.link.seed = seed;
+    let fly_run = |run: &SweepRun| -> anyhow::Result<Flight> {
+        let mut p = match run.plant {
+            Some(corner) => corner.apply(&sim_params),
+            None => sim_params.clone(),
+        };
+        p.link.seed = run.seed;
         if let Some(reason) = &far {
-            return Ok(refused_plan(&name, seed, &origin, reason));
+            return Ok(refused_plan(&name, run.seed, &origin, reason));
         }
         let gate = CertificateGate::for_params(&params, &setup.params);
-        flight::fly(
+        let mut flight = flight::fly(
             &name,
             &plan,
             origin,
@@ -154,17 +164,33 @@ pub fn run(args: &MissionArgs, setup: &SimSetup) -> anyhow::Result<i32> {
             &certifier,
             &p,
             &limits,
-        )
+        )?;
+        flight.report.plant = run.plant;
+        Ok(flight)
     };
     let seed0 = sim_params.link.seed;
-    let (worst, sweep) = if args.repeat == 1 {
-        (fly_seed(seed0)?, None)
+    let plants = if args.plant_corners {
+        corners::corners(&params)
+            .map_err(anyhow::Error::msg)?
+            .into_iter()
+            .map(Some)
+            .collect()
+    } else {
+        vec![None]
+    };
+    let runs: Vec<SweepRun> = (0..u64::from(args.repeat))
+        .flat_map(|i| {
+            plants.iter().map(move |&plant| SweepRun {
+                seed: seed0.wrapping_add(i),
+                plant,
+            })
+        })
+        .collect();
+    let (worst, sweep) = if runs.len() == 1 {
+        (fly_run(&runs[0])?, None)
     } else {
         // The first run alone: it solves (and caches) the certificate if it has to.
-        let seeds: Vec<u64> = (0..u64::from(args.repeat))
-            .map(|i| seed0.wrapping_add(i))
-            .collect();
-        let flights = sweep_flights(&seeds, &fly_seed)?;
+        let flights = sweep_flights(&runs, &fly_run)?;
         let summary: Vec<_> = flights.iter().map(|f| summary_of(&f.report)).collect();
         let worst = flights
             .into_iter()
@@ -223,29 +249,37 @@ fn refused_plan(name: &str, seed: u64, origin: &Origin, reason: &str) -> Flight 
             max_tilt_deg: 0.0,
             max_speed_mps: 0.0,
             failsafes: Vec::new(),
+            plant: None,
         },
         trajectory: format!("{}\n", crate::trajectory::CSV_HEADER),
         wall: std::time::Duration::ZERO,
     }
 }
 
-/// Flies each seed, the first alone (it may solve the certificate and write its cache), the
+/// One run of a sweep: its link seed and its plant corner (`None`: nominal).
+#[derive(Debug, Clone, Copy)]
+struct SweepRun {
+    seed: u64,
+    plant: Option<corners::PlantCorner>,
+}
+
+/// Flies each run, the first alone (it may solve the certificate and write its cache), the
 /// rest on every available core.
 fn sweep_flights(
-    seeds: &[u64],
-    fly: &(dyn Fn(u64) -> anyhow::Result<Flight> + Sync),
+    runs: &[SweepRun],
+    fly: &(dyn Fn(&SweepRun) -> anyhow::Result<Flight> + Sync),
 ) -> anyhow::Result<Vec<Flight>> {
-    let mut out = vec![fly(seeds[0])?];
+    let mut out = vec![fly(&runs[0])?];
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let rest = &seeds[1..];
+    let rest = &runs[1..];
     let next = std::sync::atomic::AtomicUsize::new(0);
     let results = std::sync::Mutex::new(Vec::new());
     std::thread::scope(|s| {
         for _ in 0..cores.min(rest.len()) {
             s.spawn(|| loop {
                 let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                let Some(&seed) = rest.get(i) else { break };
-                let r = fly(seed);
+                let Some(run) = rest.get(i) else { break };
+                let r = fly(run);
                 results.lock().expect("no worker panicked").push((i, r));
             });
         }
@@ -263,6 +297,9 @@ fn sweep_flights(
 pub struct RunSummary {
     /// The link seed.
     pub seed: u64,
+    /// The plant corner (`--plant-corners`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub plant: Option<corners::PlantCorner>,
     /// Whether it passed.
     pub passed: bool,
     /// Its exit code.
@@ -280,6 +317,7 @@ pub struct RunSummary {
 fn summary_of(r: &Report) -> RunSummary {
     RunSummary {
         seed: r.seed,
+        plant: r.plant,
         passed: r.passed,
         exit_code: r.exit_code,
         reason: r.failure.as_ref().map(|f| f.reason.clone()),
@@ -328,7 +366,10 @@ fn sweep_junit(worst: &Report, runs: &[RunSummary]) -> String {
     let cases: Vec<report::JunitCase> = runs
         .iter()
         .map(|r| report::JunitCase {
-            name: format!("seed {}", r.seed),
+            name: match r.plant {
+                Some(c) => format!("seed {}, plant {}", r.seed, c.name()),
+                None => format!("seed {}", r.seed),
+            },
             time_s: r.sim_time_s,
             failure: r.reason.clone(),
         })
@@ -346,8 +387,12 @@ fn print_verdict(worst: &Flight, sweep: Option<&[RunSummary]>) {
     };
     if let Some(runs) = sweep {
         let passed = runs.iter().filter(|r| r.passed).count();
+        let plant = r
+            .plant
+            .map(|c| format!(", plant {}", c.name()))
+            .unwrap_or_default();
         println!(
-            "sweep: {passed}/{} runs passed; worst is seed {}",
+            "sweep: {passed}/{} runs passed; worst is seed {}{plant}",
             runs.len(),
             r.seed
         );

@@ -100,6 +100,9 @@ pub struct Report {
     pub max_speed_mps: f64,
     /// The failsafes announced.
     pub failsafes: Vec<FailsafeReport>,
+    /// The plant corner flown (`--plant-corners`); absent for the nominal plant.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub plant: Option<super::corners::PlantCorner>,
 }
 
 /// Rounds to `digits` decimals (reports stay readable; identical inputs stay identical).
@@ -239,6 +242,7 @@ mod tests {
             max_tilt_deg: 2.0,
             max_speed_mps: 0.3,
             failsafes: vec![],
+            plant: None,
         }
     }
 
