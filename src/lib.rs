@@ -22,6 +22,7 @@ pub mod certificate;
 pub mod clock;
 pub mod commands;
 pub mod demo;
+pub mod lockstep;
 pub mod mission_run;
 pub mod plant_protocol;
 pub mod registry;

@@ -21,8 +21,8 @@ fn heartbeat(l: &mut Loop, sysid: u32, mavtype: MavType) {
         autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
         ..Default::default()
     });
-    l.bridge
-        .handle_gcs(Duration::from_nanos(l.sim.now()), &h, &m);
+    let now = Duration::from_nanos(l.sim.now());
+    l.bridge.handle_gcs(now, &h, &m);
 }
 
 fn target(x: f64) -> rovbridge::control::Target {
@@ -281,8 +281,8 @@ fn set_params(l: &mut Loop, q: &Params) {
             param_id: name.into(),
             param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
         });
-        l.bridge
-            .handle_gcs(Duration::from_nanos(l.sim.now()), &h, &m);
+        let now = Duration::from_nanos(l.sim.now());
+        l.bridge.handle_gcs(now, &h, &m);
     }
     assert_eq!(l.bridge.params().security, q.security);
 }

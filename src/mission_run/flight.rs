@@ -5,9 +5,10 @@
 //! same simulated time, so a flight is exactly repeatable given its seed; unpaced it runs as fast
 //! as the machine allows, paced it follows the wall clock at a speed-up.
 //!
-//! Everything the vehicle delivers at one instant is handed to the bridge together and answered
-//! by one control step, then the bridge ticks (streams, failsafes), as the runner does with the
-//! simulated clock. The flight ends when the mission completes, or at the first failure: a
+//! The stepping is the bridge's in-process lockstep harness ([`Lockstep`]): everything the
+//! vehicle delivers at one instant is handed to the bridge together and answered by one control
+//! step, then the bridge ticks (streams, failsafes), as the runner does with the simulated
+//! clock; the ground station then answers at the same instant. The flight ends when the mission completes, or at the first failure: a
 //! refusal, a failsafe, the tilt or speed envelope broken, a waypoint not reached within its
 //! time, or the time limit.
 
@@ -15,12 +16,11 @@ use super::client::{Client, ClientEvent, GCS_COMPONENT, GCS_SYSTEM};
 use super::plan::Plan;
 use super::report::{round, FailsafeReport, Failure, FailureKind, Report, WaypointReport};
 use crate::link::{Encoder, FrameDecoder};
+use crate::lockstep::Lockstep;
 use crate::params::Params;
 use crate::vehicle::geo::{alt_ref, Origin};
-use crate::vehicle::{
-    Completion, Dest, Request, TargetGate, Vehicle, PLANT_COMPONENT_ID, SYSTEM_ID,
-};
-use mavlink::dialects::common::{MavFrame, MavMessage};
+use crate::vehicle::{Completion, Request, TargetGate, Vehicle};
+use mavlink::dialects::common::MavFrame;
 use nalgebra::Vector3;
 use rov_sitl::sim::VehicleSim;
 use std::io::IsTerminal;
@@ -104,9 +104,11 @@ pub fn fly(
     limits: &Limits,
 ) -> anyhow::Result<Flight> {
     let wall0 = Instant::now();
-    let mut sim = VehicleSim::new(sim_params)?;
-    let mut bridge = Vehicle::new(bridge_params.clone(), gate)?;
-    let model = sim_params.model()?;
+    let mut ls = Lockstep::new(
+        VehicleSim::new(sim_params)?,
+        Vehicle::new(bridge_params.clone(), gate)?,
+        None,
+    )?;
     let mut client = Client::new(plan, [origin.lat, origin.lon, origin.alt]);
     let mut wps: Vec<Waypoint> = {
         let mut prev = Vector3::new(0.0, 0.0, sim_params.sitl.initial_position[2]);
@@ -129,15 +131,8 @@ pub fn fly(
             })
             .collect()
     };
-    let mut plant_enc = Encoder::new(SYSTEM_ID, PLANT_COMPONENT_ID);
-    let mut gcs_enc = Encoder::new(SYSTEM_ID, crate::vehicle::COMPONENT_ID);
     let mut client_enc = Encoder::new(GCS_SYSTEM, GCS_COMPONENT);
-    let (mut dec_plant, mut dec_cmd, mut dec_gcs, mut dec_client) = (
-        FrameDecoder::default(),
-        FrameDecoder::default(),
-        FrameDecoder::default(),
-        FrameDecoder::default(),
-    );
+    let mut dec_client = FrameDecoder::default();
     let mut trajectory = format!("{}\n", crate::trajectory::CSV_HEADER);
     let mut failure: Option<Failure> = None;
     let mut failsafes = Vec::new();
@@ -156,82 +151,65 @@ pub fn fly(
         }
     };
     while failure.is_none() && !complete {
-        let next = sim.next_event();
+        let next = ls.sim.next_event();
         if let Some(speedup) = limits.speedup {
             let wake = wall0 + Duration::from_secs_f64(next as f64 * 1e-9 / speedup);
             if let Some(wait) = wake.checked_duration_since(Instant::now()) {
                 std::thread::sleep(wait);
             }
         }
-        let datagrams = sim.advance_to(next);
-        let now = Duration::from_nanos(sim.now());
+        let mut envelope = Vec::new();
+        let now = ls.advance(next, |sim, bridge, _| {
+            let t = sim.now() as f64 * 1e-9;
+            let s = sim.plant().sample();
+            trajectory.push_str(&crate::trajectory::csv_line(t, &s));
+            trajectory.push('\n');
+            let here = Vector3::new(s.eta[0], s.eta[1], s.eta[2]);
+            for w in &mut wps {
+                w.closest = w.closest.min((here - w.at).norm());
+            }
+            let tilt = (s.eta[3].cos() * s.eta[4].cos()).clamp(-1.0, 1.0).acos();
+            let speed = Vector3::new(s.nu[0], s.nu[1], s.nu[2]).norm();
+            max_tilt = max_tilt.max(tilt);
+            max_speed = max_speed.max(speed);
+            if let Some(d) = bridge.measured_delay() {
+                max_delay = Some(max_delay.map_or(d, |m: f64| m.max(d)));
+            }
+            if tilt > limits.max_tilt {
+                envelope.push(format!(
+                    "tilt {:.1} deg > {:.1} deg",
+                    tilt.to_degrees(),
+                    limits.max_tilt.to_degrees()
+                ));
+            }
+            if speed > limits.max_speed {
+                envelope.push(format!(
+                    "speed {speed:.2} m/s > {:.2} m/s",
+                    limits.max_speed
+                ));
+            }
+        });
         let t = now.as_secs_f64();
-        for d in datagrams {
-            for f in dec_plant.decode_all(&d.bytes) {
-                bridge.handle_plant(now, &f.inbound.header, &f.inbound.message);
-            }
-            if d.sample.is_some() {
-                let s = sim.plant().sample();
-                trajectory.push_str(&crate::trajectory::csv_line(t, &s));
-                trajectory.push('\n');
-                let here = Vector3::new(s.eta[0], s.eta[1], s.eta[2]);
-                for w in &mut wps {
-                    w.closest = w.closest.min((here - w.at).norm());
-                }
-                let tilt = (s.eta[3].cos() * s.eta[4].cos()).clamp(-1.0, 1.0).acos();
-                let speed = Vector3::new(s.nu[0], s.nu[1], s.nu[2]).norm();
-                max_tilt = max_tilt.max(tilt);
-                max_speed = max_speed.max(speed);
-                if let Some(d) = bridge.measured_delay() {
-                    max_delay = Some(max_delay.map_or(d, |m: f64| m.max(d)));
-                }
-                if tilt > limits.max_tilt {
-                    let r = format!(
-                        "tilt {:.1} deg > {:.1} deg",
-                        tilt.to_degrees(),
-                        limits.max_tilt.to_degrees()
-                    );
-                    fail(&mut failure, FailureKind::Envelope, r, t);
-                }
-                if speed > limits.max_speed {
-                    let r = format!("speed {speed:.2} m/s > {:.2} m/s", limits.max_speed);
-                    fail(&mut failure, FailureKind::Envelope, r, t);
-                }
-            }
+        for r in envelope {
+            fail(&mut failure, FailureKind::Envelope, r, t);
         }
-        bridge.step(now);
-        bridge.tick(now);
         client.tick(now);
         // Bridge and ground station answer each other at this instant until both are quiet.
         for _ in 0..64 {
             let mut quiet = true;
-            for (dest, m) in bridge.drain().collect::<Vec<_>>() {
+            ls.flush();
+            for m in ls.take_gcs() {
                 quiet = false;
-                match dest {
-                    Dest::Plant => {
-                        for f in dec_cmd.decode_all(&plant_enc.encode(&m)) {
-                            if let MavMessage::HIL_ACTUATOR_CONTROLS(c) = &f.inbound.message {
-                                sim.on_command(crate::contract::parse_command(c, &model));
-                            }
-                        }
-                    }
-                    Dest::Gcs => {
-                        for f in dec_gcs.decode_all(&gcs_enc.encode(&m)) {
-                            client.handle(now, &f.inbound.message);
-                        }
-                    }
-                }
+                client.handle(now, &m);
             }
-            for req in bridge.take_requests() {
+            for req in ls.bridge.take_requests() {
                 quiet = false;
-                bridge.complete(complete_request(req, certifier));
+                ls.bridge.complete(complete_request(req, certifier));
             }
-            bridge.take_effects();
+            ls.bridge.take_effects();
             for m in client.drain() {
                 quiet = false;
-                for f in dec_client.decode_all(&client_enc.encode(&m)) {
-                    bridge.handle_gcs(now, &f.inbound.header, &f.inbound.message);
-                }
+                ls.from_gcs(&mut client_enc, &mut dec_client, &m);
             }
             if quiet {
                 break;
@@ -312,7 +290,7 @@ pub fn fly(
     if complete && failure.is_none() {
         if let Some(w) = wps.iter().find(|w| w.reached_at.is_none()) {
             let r = format!("mission complete but waypoint {} never reached", w.seq);
-            let t = sim.now() as f64 * 1e-9;
+            let t = ls.sim.now() as f64 * 1e-9;
             fail(&mut failure, FailureKind::Timeout, r, t);
         }
     }
@@ -322,7 +300,7 @@ pub fn fly(
         passed: failure.is_none(),
         exit_code: failure.as_ref().map_or(0, |f| f.kind.exit_code()),
         failure,
-        sim_time_s: round(sim.now() as f64 * 1e-9, 3),
+        sim_time_s: round(ls.sim.now() as f64 * 1e-9, 3),
         start: [round(origin.lat, 7), round(origin.lon, 7)],
         waypoints: wps
             .iter()

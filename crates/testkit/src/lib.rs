@@ -619,3 +619,16 @@ pub async fn run_script_against_sim(
         .unwrap()
         .expect("python runs")
 }
+
+/// A MAVLink fixed-size text (STATUSTEXT, NAMED_VALUE_FLOAT's name) without its NUL padding.
+pub(crate) fn text_of(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes)
+        .trim_end_matches('\0')
+        .to_string()
+}
+
+/// Distance of the simulated vehicle from `xyz` (m).
+pub(crate) fn distance_of(sim: &rov_sitl::sim::VehicleSim, xyz: [f64; 3]) -> f64 {
+    let s = sim.plant().sample();
+    ((s.eta[0] - xyz[0]).powi(2) + (s.eta[1] - xyz[1]).powi(2) + (s.eta[2] - xyz[2]).powi(2)).sqrt()
+}
