@@ -220,14 +220,14 @@ impl Chain {
             let v = &mix_pinv * o;
             clamp(Vector4::from_column_slice(v.as_slice()))
         };
-        // The dead band (1468..1532 µs, 0.08 of output either side) has no slope: a thruster
+        // The dead band (1472..1528 µs, 0.07 of output either side) has no slope: a thruster
         // inside it gives Gauss-Newton nothing to follow, and the mixing ties the four
         // horizontal outputs together (they sum to zero), so which of them leave the dead band
         // on which side is a choice. Gauss-Newton therefore starts from the least-squares
         // projection and from every sign pattern of the horizontal thrusters pushed out of the
         // dead band, with a linear leak withdrawn step by step (continuation); the best
         // solution wins.
-        let edge = 32.0 / 400.0;
+        let edge = 28.0 / 400.0;
         let mut starts = vec![project(&outs)];
         for pattern in 0..16u32 {
             let mut o = outs.clone();

@@ -28,13 +28,13 @@ fn motor_order_and_directions_match_the_frame_factors() {
 fn half_forward_stick_by_hand() {
     let c = chain();
     // x = 500 at gain 0.5: forward channel 1600 µs, norm 0.25; motors 1, 2 at -0.25 (1400 µs,
-    // -0.40 kgf at 14 V), motors 3, 4 at +0.25 (1600 µs, 0.50 kgf), scaled to 16 V.
+    // -0.480808 kgf at 16 V), motors 3, 4 at +0.25 (1600 µs, 0.603277 kgf).
     let f = c.manual_thrusts(&PilotInput {
         x: 500,
         ..PilotInput::NEUTRAL
     });
-    let rev = -0.40 * 39.9 / 3.52;
-    let fwd = 0.50 * 51.4 / 4.53;
+    let rev = -0.480808 * 9.80665;
+    let fwd = 0.603277 * 9.80665;
     let want = [rev, rev, fwd, fwd, 0.0, 0.0];
     for i in 0..6 {
         assert!((f[i] - want[i]).abs() < 1e-9, "motor {}: {}", i + 1, f[i]);
@@ -53,12 +53,12 @@ fn half_forward_stick_by_hand() {
 fn throttle_by_hand() {
     let c = chain();
     // z = 750 at gain 0.5: 750 * 0.4 + 1300 = 1600 µs, up 0.25: motors 5, 6 at -0.25 (1400 µs,
-    // -0.40 kgf at 14 V): each pushes up (their direction is down) by 0.40 * 39.9 / 3.52.
+    // -0.480808 kgf at 16 V): each pushes up (their direction is down) by 0.480808 kgf.
     let force = c.manual_force(&PilotInput {
         z: 750,
         ..PilotInput::NEUTRAL
     });
-    let up = 2.0 * 0.40 * 39.9 / 3.52;
+    let up = 2.0 * 0.480808 * 9.80665;
     assert!((force.z + up).abs() < 1e-9, "{force:?}");
     assert!(force.x.abs() < 1e-9 && force.yaw.abs() < 1e-9);
     assert_eq!(c.manual_force(&PilotInput::NEUTRAL), BodyForce::default());

@@ -1,15 +1,16 @@
 //! The Blue Robotics T200 thruster: bollard thrust against ESC pulse width, and its inverse
 //! (pure).
 //!
-//! Data: Blue Robotics, "T200 Public Performance Data" (Basic ESC R3, BLHeli_S 16.6), 1100 to
-//! 1900 µs in steps of 4 µs, thrust in kgf, as transcribed in eddy_interfaces' thruster node
-//! (`T200_THRUST_VALUES`, the 14 V column: 4.52 kgf forward, 3.52 kgf reverse). The 16 V column
-//! itself is not in the stored sources this was written from, so its end points are used (the
-//! `max_forward` / `max_reverse` of params/bluerov2.toml: 51.4 N and 39.9 N) and each half of
-//! the 14 V shape is scaled to them: `F_16(pwm) = F_14(pwm) * F_16(end) / F_14(end)`. The dead
-//! band (zero thrust from 1468 to 1532 µs) is the data's own. The table's last three points
-//! (4.51, 4.53, 4.52) are not monotone; a running maximum makes the forward half monotone, so
-//! that the inverse is a function.
+//! Data: Blue Robotics, "T200 Public Performance Data 10-20V, September 2019"
+//! (<https://cad.bluerobotics.com/T200-Public-Performance-Data-10-20V-September-2019.xlsx>, linked
+//! from the T200's technical details; Basic ESC R3, BLHeli_S 16.6, static bollard thrust), the
+//! **16 V sheet**, column "Force (Kg f)", 1100 to 1900 µs in steps of 4 µs. The values are as
+//! transcribed from that workbook (sha256 1399b76d...285085) in Tonyc310/px4-uuv-sim
+//! (`src/uuv_dynamics/src/thrusters.cpp`), converted here with standard gravity (9.80665 N/kgf).
+//! Its end points, 5.245 kgf = 51.44 N forward at 1900 µs and 4.069 kgf = 39.91 N reverse at
+//! 1100 µs, are the `max_forward` / `max_reverse` of params/bluerov2.toml (51.4 N, 39.9 N). The
+//! dead band (zero thrust from 1472 to 1528 µs) is the data's own; the table is monotone, so the
+//! inverse is a function.
 //!
 //! Between points the thrust is interpolated linearly; [`T200::thrust`] and
 //! [`T200::pwm_for`] are exact inverses of each other outside the dead band.
@@ -20,25 +21,35 @@ pub const PWM_MIN: f64 = 1100.0;
 pub const PWM_MAX: f64 = 1900.0;
 /// Pulse width step of the table (µs).
 pub const PWM_STEP: f64 = 4.0;
+/// Standard gravity (N per kgf), by the unit's definition.
+pub const NEWTONS_PER_KGF: f64 = 9.80665;
 
-/// Blue Robotics' T200 data at 14 V (kgf), 1100..=1900 µs every 4 µs.
-// -3.14 kgf is a measurement, not pi.
-#[allow(clippy::approx_constant)]
-const KGF_14V: [f64; 201] = [
-    -3.52, -3.50, -3.49, -3.45, -3.40, -3.36, -3.29, -3.25, -3.19, -3.14, -3.10, -3.06, -3.00,
-    -2.94, -2.88, -2.85, -2.78, -2.76, -2.69, -2.64, -2.59, -2.53, -2.49, -2.45, -2.41, -2.35,
-    -2.34, -2.26, -2.20, -2.18, -2.12, -2.05, -2.03, -1.99, -1.91, -1.89, -1.82, -1.76, -1.72,
-    -1.68, -1.63, -1.58, -1.56, -1.52, -1.48, -1.44, -1.40, -1.37, -1.32, -1.28, -1.24, -1.19,
-    -1.17, -1.12, -1.09, -1.05, -1.02, -0.98, -0.95, -0.92, -0.88, -0.85, -0.81, -0.77, -0.74,
-    -0.70, -0.68, -0.65, -0.62, -0.59, -0.55, -0.52, -0.49, -0.46, -0.43, -0.40, -0.37, -0.35,
-    -0.32, -0.29, -0.26, -0.24, -0.21, -0.19, -0.16, -0.15, -0.12, -0.10, -0.08, -0.07, -0.05,
-    -0.03, 0.00, 0.00, 0.00, 0.00, 0.00, 0.00, 0.00, 0.00, 0.00, 0.00, 0.00, 0.00, 0.00, 0.00,
-    0.00, 0.00, 0.00, 0.05, 0.06, 0.08, 0.10, 0.12, 0.15, 0.18, 0.20, 0.23, 0.26, 0.29, 0.33, 0.36,
-    0.39, 0.43, 0.46, 0.50, 0.53, 0.58, 0.62, 0.64, 0.69, 0.73, 0.77, 0.83, 0.85, 0.89, 0.92, 0.97,
-    1.00, 1.05, 1.09, 1.14, 1.20, 1.23, 1.28, 1.32, 1.37, 1.41, 1.46, 1.51, 1.55, 1.61, 1.65, 1.71,
-    1.76, 1.81, 1.85, 1.91, 1.96, 2.00, 2.09, 2.12, 2.16, 2.25, 2.27, 2.34, 2.43, 2.50, 2.56, 2.64,
-    2.66, 2.76, 2.78, 2.88, 2.93, 2.99, 3.05, 3.13, 3.19, 3.23, 3.32, 3.36, 3.42, 3.49, 3.57, 3.62,
-    3.69, 3.77, 3.84, 3.92, 3.98, 4.03, 4.11, 4.15, 4.21, 4.30, 4.38, 4.42, 4.51, 4.53, 4.52,
+/// Blue Robotics' T200 data at 16 V (kgf), 1100..=1900 µs every 4 µs.
+const KGF_16V: [f64; 201] = [
+    -4.069476, -4.050577, -4.023361, -3.964394, -3.900891, -3.869140, -3.823781, -3.801101,
+    -3.751206, -3.714918, -3.655952, -3.587913, -3.519874, -3.451835, -3.397404, -3.311222,
+    -3.252255, -3.202360, -3.107105, -3.039066, -2.993707, -2.939276, -2.862166, -2.821342,
+    -2.771447, -2.707944, -2.658049, -2.580938, -2.549187, -2.508364, -2.453933, -2.381358,
+    -2.354142, -2.277032, -2.236209, -2.195385, -2.118275, -2.081987, -2.023020, -1.977661,
+    -1.941374, -1.859727, -1.814368, -1.764473, -1.700970, -1.669219, -1.610252, -1.555821,
+    -1.514997, -1.487782, -1.437887, -1.397063, -1.347168, -1.301809, -1.256450, -1.202019,
+    -1.161196, -1.120372, -1.102229, -1.052333, -1.020582, -0.979759, -0.943471, -0.902648,
+    -0.870897, -0.821002, -0.784714, -0.743891, -0.716675, -0.680388, -0.648637, -0.616885,
+    -0.580598, -0.539774, -0.512559, -0.480808, -0.444520, -0.417305, -0.385553, -0.353802,
+    -0.322050, -0.294835, -0.258547, -0.235868, -0.208652, -0.181437, -0.149685, -0.127006,
+    -0.104326, -0.086182, -0.068039, -0.049895, -0.036287, 0.000000, 0.000000, 0.000000, 0.000000,
+    0.000000, 0.000000, 0.000000, 0.000000, 0.000000, 0.000000, 0.000000, 0.000000, 0.000000,
+    0.000000, 0.000000, 0.040823, 0.054431, 0.077111, 0.099790, 0.127006, 0.154221, 0.181437,
+    0.217724, 0.249476, 0.290299, 0.322050, 0.358338, 0.399161, 0.435448, 0.471736, 0.512559,
+    0.557918, 0.603277, 0.639565, 0.680388, 0.721211, 0.775642, 0.816466, 0.870897, 0.907184,
+    0.948007, 0.993366, 1.034190, 1.097693, 1.143052, 1.183875, 1.238306, 1.279129, 1.329025,
+    1.387992, 1.437887, 1.483246, 1.537677, 1.587572, 1.651075, 1.691898, 1.759937, 1.823440,
+    1.877871, 1.932302, 1.991269, 2.045700, 2.122811, 2.177242, 2.218065, 2.277032, 2.381358,
+    2.431253, 2.517436, 2.576403, 2.653513, 2.730624, 2.757839, 2.839486, 2.889381, 2.975564,
+    3.052674, 3.107105, 3.170608, 3.215967, 3.302150, 3.374724, 3.420084, 3.510802, 3.606056,
+    3.683167, 3.737598, 3.819245, 3.887283, 3.955322, 4.059648, 4.145831, 4.254693, 4.304588,
+    4.381699, 4.508704, 4.526848, 4.649318, 4.708285, 4.785396, 4.835291, 4.930545, 5.012192,
+    5.075694, 5.143733, 5.175485, 5.220844, 5.245035,
 ];
 
 /// The thrust curve of one T200 at a given supply, as a monotone table (N against µs).
@@ -49,35 +60,11 @@ pub struct T200 {
 }
 
 impl T200 {
-    /// The curve with the 14 V shape scaled to `max_forward` at 1900 µs and `max_reverse` at
-    /// 1100 µs (N, both positive): see the module doc.
-    pub fn scaled(max_forward: f64, max_reverse: f64) -> Self {
-        let mut running = f64::NEG_INFINITY;
-        let monotone: Vec<f64> = KGF_14V
-            .iter()
-            .map(|&k| {
-                running = running.max(k);
-                running
-            })
-            .collect();
-        let fwd_end = monotone[monotone.len() - 1];
-        let rev_end = -monotone[0];
-        let thrust = monotone
-            .iter()
-            .map(|&k| {
-                if k >= 0.0 {
-                    k / fwd_end * max_forward
-                } else {
-                    k / rev_end * max_reverse
-                }
-            })
-            .collect();
-        Self { thrust }
-    }
-
-    /// The curve at 16 V: 51.4 N forward, 39.9 N reverse (params/bluerov2.toml).
+    /// The curve at 16 V, Blue Robotics' data as it stands (see the module doc).
     pub fn at_16v() -> Self {
-        Self::scaled(51.4, 39.9)
+        Self {
+            thrust: KGF_16V.iter().map(|k| k * NEWTONS_PER_KGF).collect(),
+        }
     }
 
     /// Largest forward thrust (N).
@@ -140,18 +127,27 @@ mod tests {
     #[test]
     fn end_points_dead_band_and_hand_computed_points() {
         let c = T200::at_16v();
-        assert!((c.thrust(1900.0) - 51.4).abs() < 1e-9);
-        assert!((c.thrust(1100.0) + 39.9).abs() < 1e-9);
-        for pwm in [1468.0, 1480.0, 1500.0, 1520.0, 1532.0] {
+        // 5.245035 and 4.069476 kgf: the 16 V sheet's ends.
+        assert!((c.thrust(1900.0) - 5.245035 * 9.80665).abs() < 1e-9);
+        assert!((c.thrust(1100.0) + 4.069476 * 9.80665).abs() < 1e-9);
+        assert!((c.max_forward() - 51.436).abs() < 1e-3);
+        assert!((c.max_reverse() - 39.908).abs() < 1e-3);
+        for pwm in [1472.0, 1480.0, 1500.0, 1520.0, 1528.0] {
             assert_eq!(c.thrust(pwm), 0.0, "dead band at {pwm}");
         }
-        // 1700 µs is table point 150: 1.55 kgf at 14 V, scaled by 51.4 / 4.53.
-        assert!((c.thrust(1700.0) - 1.55 * 51.4 / 4.53).abs() < 1e-9);
-        // 1300 µs is point 50: -1.24 kgf, scaled by 39.9 / 3.52.
-        assert!((c.thrust(1300.0) + 1.24 * 39.9 / 3.52).abs() < 1e-9);
-        // Halfway between 1536 (0.05) and 1540 (0.06).
-        let mid = (0.05 + 0.06) / 2.0 * 51.4 / 4.53;
-        assert!((c.thrust(1538.0) - mid).abs() < 1e-9);
+        assert!(c.thrust(1468.0) < 0.0 && c.thrust(1532.0) > 0.0);
+        // 1700 µs is table point 150: 1.823440 kgf.
+        assert!((c.thrust(1700.0) - 1.823440 * 9.80665).abs() < 1e-9);
+        // 1300 µs is point 50: -1.437887 kgf.
+        assert!((c.thrust(1300.0) + 1.437887 * 9.80665).abs() < 1e-9);
+        // Halfway between 1532 (0.040823) and 1536 (0.054431).
+        let mid = (0.040823 + 0.054431) / 2.0 * 9.80665;
+        assert!((c.thrust(1534.0) - mid).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_table_is_monotone() {
+        assert!(KGF_16V.windows(2).all(|w| w[1] >= w[0]));
     }
 
     #[test]
@@ -173,7 +169,7 @@ mod tests {
         assert_eq!(c.pwm_for(100.0), 1900.0);
         assert_eq!(c.pwm_for(-100.0), 1100.0);
         // The smallest thrusts sit at the dead band's edges.
-        assert!((c.pwm_for(1e-6) - 1532.0).abs() < 1e-3);
-        assert!((c.pwm_for(-1e-6) - 1468.0).abs() < 1e-3);
+        assert!((c.pwm_for(1e-6) - 1528.0).abs() < 1e-3);
+        assert!((c.pwm_for(-1e-6) - 1472.0).abs() < 1e-3);
     }
 }
