@@ -350,6 +350,18 @@ async fn plant_protocol(
         "rovbridge: ArduSub takes pilot input from system {} (SYSID_MYGCS); joystick gain {}",
         a.gcs_sysid, found.gains.gain
     );
+    let (d, period) = (&params.delay, 1.0 / a.control_hz);
+    println!(
+        "rovbridge: ArduSub's delay is estimated (docs/vehicle-contract.md): the certificate's d2 {:.3} s covers a link round trip up to {:.3} s (error bound {:.1} ms there)",
+        d.d2,
+        rovbridge::ardusub::delay::flyable_round_trip(d.d2, d.mu1, d.mu2, period),
+        1e3 * rovbridge::ardusub::delay::error_bound(
+            rovbridge::ardusub::delay::flyable_round_trip(d.d2, d.mu1, d.mu2, period),
+            d.mu1,
+            d.mu2,
+            period
+        ),
+    );
     let setup = rovbridge::ardusub::AdapterSetup {
         gcs_sysid: a.gcs_sysid,
         control_hz: a.control_hz,

@@ -12,7 +12,11 @@
 //!   The attitude controller is modelled simply ([`Stabilizer`]): angle P then rate P per axis.
 //! - Disarmed: motors at 1500 µs (`AP_Motors6DOF::output_min`).
 //! - Pilot-input failsafe (`ArduSub/failsafe.cpp`, `failsafe_pilot_input_check`): no
-//!   MANUAL_CONTROL for FS_PILOT_TIMEOUT (3 s) -> "Lost manual control", neutral input.
+//!   MANUAL_CONTROL for FS_PILOT_TIMEOUT (3 s) -> "Lost manual control", neutral input, and with
+//!   FS_PILOT_INPUT at its default 2 (`ArduSub/Parameters.cpp`: FS_PILOT_INPUT_DISARM) disarmed.
+//!   Checked every main loop here; ArduSub's scheduler runs it often enough that the difference
+//!   is below the test margins. (ArduSub compiles this check out of its own SITL build,
+//!   `#if CONFIG_HAL_BOARD != HAL_BOARD_SITL`; the emulation does what the vehicle does.)
 //! - COMMAND_LONG: MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE,
 //!   MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE (answered with COMMAND_ACK as
 //!   `GCS_Common.cpp` does); SET_MODE; TIMESYNC requests answered with `tc1 = micros * 1000`
@@ -28,7 +32,8 @@ use crate::ardusub_telemetry::{Stream, Streams};
 use mavlink::dialects::common::*;
 use nalgebra::DVector;
 use rovbridge_core::ardusub::{
-    mode, AxisInputs, Chain, PilotInput, RcOverride, PILOT_INPUT_TIMEOUT_S,
+    mode, AxisInputs, Chain, PilotInput, RcOverride, PILOT_INPUT_FAILSAFE_DISARM,
+    PILOT_INPUT_TIMEOUT_S,
 };
 use rovbridge_core::control::StateSample;
 
@@ -65,11 +70,14 @@ impl Default for ArduSubSetup {
     }
 }
 
-/// STABILIZE's attitude controller, modelled as angle P -> rate P per axis. The gains are of
-/// the order of the AC_AttitudeControl family's defaults (angle P 6 /s; rate P 0.135 on roll
-/// and pitch, 0.18 on yaw) but were not checked against `AC_AttitudeControl_Sub`'s own: a
-/// simple model of its controller (no feed-forward, input shaping, I or D terms), not a copy.
-/// The bridge flies ArduSub in MANUAL, so nothing it certifies rests on these numbers.
+/// STABILIZE's attitude controller, modelled as angle P -> rate P per axis, with ArduSub's
+/// default P gains (`libraries/AC_AttitudeControl/AC_AttitudeControl_Sub.h`, ArduPilot 4.x):
+/// ATC_ANG_RLL_P / PIT_P / YAW_P = AC_ATC_SUB_ANGLE_P = 6.0 (Sub's own, above the base
+/// AC_ATTITUDE_CONTROL_ANGLE_P 4.5 of `AC_AttitudeControl.h`), ATC_RAT_RLL_P / PIT_P =
+/// AC_ATC_SUB_RATE_RP_P = 0.135, ATC_RAT_YAW_P = AC_ATC_SUB_RATE_YAW_P = 0.180. Left out, so a
+/// simple model and not a copy: the rate I terms (RP 0.090, IMAX 0.444; yaw 0.018, IMAX 0.222),
+/// the rate D term (RP 0.0036; yaw 0), the rate filters (RP 30 Hz, yaw 5 Hz), feed-forward and
+/// input shaping. The bridge flies ArduSub in MANUAL, so nothing it certifies rests on these.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Stabilizer {
     /// Angle P (1/s) on roll, pitch, yaw.
@@ -112,6 +120,8 @@ pub struct ArduSub {
     pilot: PilotInput,
     last_pilot: Option<Nanos>,
     pilot_failsafe: bool,
+    /// FS_PILOT_INPUT: what the pilot-input failsafe does (2, its default: disarm too).
+    fs_pilot_input: u8,
     /// STABILIZE's held heading (rad) and when the yaw stick was last off centre.
     heading: Option<f64>,
     last_yaw_input: Nanos,
@@ -132,6 +142,7 @@ impl ArduSub {
             pilot: PilotInput::NEUTRAL,
             last_pilot: None,
             pilot_failsafe: false,
+            fs_pilot_input: PILOT_INPUT_FAILSAFE_DISARM,
             heading: None,
             last_yaw_input: 0,
             streams: Streams::new(setup.dvl),
@@ -166,7 +177,7 @@ impl ArduSub {
     }
 
     /// The parameters answered for.
-    pub fn params(&self) -> [Param; 5] {
+    pub fn params(&self) -> [Param; 6] {
         [
             Param {
                 name: "SYSID_THISMAV",
@@ -183,6 +194,10 @@ impl ArduSub {
             Param {
                 name: "FS_PILOT_TIMEOUT",
                 value: PILOT_INPUT_TIMEOUT_S as f32,
+            },
+            Param {
+                name: "FS_PILOT_INPUT",
+                value: f32::from(self.fs_pilot_input),
             },
             Param {
                 name: "FRAME_CONFIG",
@@ -337,6 +352,9 @@ impl ArduSub {
             MavSeverity::MAV_SEVERITY_CRITICAL,
             "Lost manual control",
         ));
+        if self.fs_pilot_input == PILOT_INPUT_FAILSAFE_DISARM {
+            self.armed = false;
+        }
     }
 
     /// STABILIZE's attitude hold (see [`Stabilizer`]): roll and pitch to level, yaw to the

@@ -98,11 +98,19 @@ fn silence_for_fs_pilot_timeout_neutralises_the_input() {
     assert_eq!(s.take_happenings(), vec![Happening::LostManualControl]);
     assert!(s.take_outbox().iter().any(|m| matches!(m,
         MavMessage::STATUSTEXT(t) if t.text.to_str().unwrap_or("").starts_with("Lost manual control"))));
-    // Once only, and a new stick clears it.
+    // FS_PILOT_INPUT's default 2: disarmed as well (ArduSub/Parameters.cpp, failsafe.cpp).
+    assert!(!s.armed(), "disarmed by FS_PILOT_INPUT = 2");
+    // Once only; a new stick clears the failsafe, but the motors stay off until re-armed.
     s.run(4_000 * MS, &level());
     assert!(s.take_happenings().is_empty());
     s.handle(4_001 * MS, 255, &stick(800));
-    assert!(s.run(4_002 * MS, &level()).norm() > 1.0);
+    assert_eq!(s.run(4_002 * MS, &level()).norm(), 0.0, "still disarmed");
+    s.handle(
+        4_003 * MS,
+        255,
+        &command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0),
+    );
+    assert!(s.run(4_004 * MS, &level()).norm() > 1.0);
 }
 
 #[test]

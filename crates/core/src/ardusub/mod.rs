@@ -55,5 +55,10 @@ pub const GRAVITY: f64 = 9.80665;
 /// Atmospheric pressure at the surface (Pa) that the emulation reports.
 pub const SURFACE_PRESSURE: f64 = 101_325.0;
 /// FS_PILOT_TIMEOUT's default (s): no MANUAL_CONTROL for this long and ArduSub neutralises the
-/// pilot input (`ArduSub/failsafe.cpp`, `failsafe_pilot_input_check`).
+/// pilot input (`ArduSub/failsafe.cpp`, `failsafe_pilot_input_check`; the default 3.0 in
+/// `ArduSub/Parameters.cpp`).
 pub const PILOT_INPUT_TIMEOUT_S: f64 = 3.0;
+/// FS_PILOT_INPUT's default: 2, FS_PILOT_INPUT_DISARM (`ArduSub/Parameters.cpp`; 0 disabled, 1
+/// warn only): after the timeout ArduSub sets neutral controls *and* disarms
+/// (`failsafe_pilot_input_check`: `set_neutral_controls()`, then `arming.disarm(...)`).
+pub const PILOT_INPUT_FAILSAFE_DISARM: u8 = 2;
