@@ -8,11 +8,19 @@ use rovbridge_testkit::{root, rovbridge_bin};
 /// lockstep runs flat out and would load the real-time run's cores.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_demo_arrives_and_exits_zero() {
-    demo(&[]).await;
-    demo(&["--lockstep"]).await;
+    demo(&[], "0.134").await;
+    demo(&["--lockstep"], "0.134").await;
+    // The file certified for a 0.2 s ArduSub link (d2 = 0.285 s) flies the demo too.
+    demo(
+        &["--lockstep", "--params", "params/bluerov2-ardusub.toml"],
+        "0.204",
+    )
+    .await;
 }
 
-async fn demo(extra: &[&str]) {
+/// Runs the demo with `extra` arguments; the bridge states the link round trip its
+/// certificate covers through the delay estimate (`covers`, s).
+async fn demo(extra: &[&str], covers: &str) {
     let out = tokio::process::Command::new(rovbridge_bin())
         .current_dir(root())
         .args(["sim", "--vehicle", "ardusub", "--demo", "2,1,0.5,30"])
@@ -32,6 +40,10 @@ async fn demo(extra: &[&str]) {
     );
     assert!(stdout.contains("demo: arrived"), "{stdout}");
     assert!(stdout.contains("SYSID_MYGCS"), "{stdout}");
+    assert!(
+        stdout.contains(&format!("covers a link round trip up to {covers} s")),
+        "{stdout}"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -215,7 +215,7 @@ mod tests {
         // t_k = s_k + d_k, is d_j + 0.1 (t_k - t_j). Solving, d_k - d_j = 0.1 / 0.9 (s_k - s_j):
         // 11 % more than 0.1 (s_k - s_j), which the old bound (mu itself) missed. A second of
         // lost answers (s_k - s_j = 1 s) makes that 11 ms, more than the 3.5 ms of slack.
-        let (s_j, d_j, s_k) = (2.0, 0.1, 3.0);
+        let (s_j, d_j, s_k): (f64, f64, f64) = (2.0, 0.1, 3.0);
         let d_k = d_j + 0.1 * (s_k - s_j) / 0.9;
         let t_j = s_j + d_j;
         assert!((d_k - d_j - 0.1 * ((s_k + d_k) - t_j)).abs() < 1e-12);

@@ -263,8 +263,9 @@ fn each_command_gets_an_echo_from_the_timesync_round_trip() {
     };
     let echo = contract::parse_echo(echo).unwrap();
     assert_eq!(echo.origin, Stamp(1_100_000));
-    // 90 ms measured, plus 0.1 x max(0.1 s, 0.09 + 2 x 0.02 s) + 3.5 ms.
-    assert!((echo.delay() - 0.1065).abs() < 1e-6, "{}", echo.delay());
+    // 90 ms measured, plus 0.1 / 0.9 x max(0.1 s, 0.09 + 2 x 0.02 s) + 3.5 ms.
+    let want = 0.09 + 0.13 / 9.0 + 0.0035;
+    assert!((echo.delay() - want).abs() < 1e-6, "{}", echo.delay());
     assert!(matches!(out[1], MavMessage::ODOMETRY(_)));
 }
 
