@@ -29,7 +29,8 @@
 //!   disarms too ([`PlantEvent::VehicleDisarmed`]).
 //! - **Failsafes**: state stops when ArduSub's telemetry stops, so the bridge's plant-link
 //!   failsafe fires as with any vehicle; ArduSub's own pilot-input failsafe (neutral input after
-//!   FS_PILOT_TIMEOUT, 3 s) stays the vehicle-side net.
+//!   FS_PILOT_TIMEOUT, 3 s, and disarmed with FS_PILOT_INPUT's default 2) stays the vehicle-side
+//!   net; its disarm reaches the bridge as [`PlantEvent::VehicleDisarmed`].
 
 pub mod delay;
 pub mod handshake;
