@@ -115,14 +115,21 @@ impl FrameDecoder {
     /// at every start byte (right for a byte stream, and a tlog), it stops at the first byte
     /// that does not start a frame, the first truncated frame and the first bad CRC, and drops
     /// (and counts) the rest: a datagram costs at most one pass over its bytes, however it was
-    /// made. Frames with unknown incompatibility flags are dropped and counted; one with the
-    /// 32-bit system id flag (0x02) is skipped by its length, any other ends the datagram.
+    /// made. Frames with unknown incompatibility flags are dropped and counted
+    /// ([`FrameDecoder::unknown_flags`]); one with the 32-bit system id flag (0x02) is skipped
+    /// by its length, any other ends the datagram (its length is not known).
     pub fn decode_datagram(&mut self, bytes: &[u8]) -> Vec<Decoded> {
         let mut out = Vec::new();
         let mut at = 0;
         while at < bytes.len() {
-            let Some((raw, len)) = frame_at(&bytes[at..]) else {
-                break;
+            let (raw, len) = match frame_at(&bytes[at..]) {
+                FrameAt::Frame(raw, len) => (Some(raw), len),
+                FrameAt::Sysid32(len) => (None, len),
+                FrameAt::UnknownFlags => {
+                    self.unknown_flags += 1;
+                    break;
+                }
+                FrameAt::NotAFrame => break,
             };
             let frame = bytes[at..at + len].to_vec();
             at += len;
@@ -142,25 +149,48 @@ impl FrameDecoder {
     }
 }
 
-/// The frame at the start of `bytes` and its length: `Some((None, len))` for a frame with the
-/// 32-bit system id flag (not checked further), `None` when `bytes` does not start with a
-/// whole frame with a valid CRC.
-fn frame_at(bytes: &[u8]) -> Option<(Option<MAVLinkMessageRaw>, usize)> {
+/// What starts a datagram's remaining bytes ([`frame_at`]). Returned and taken apart at once,
+/// never stored: the large variant costs a copy, not memory.
+#[allow(clippy::large_enum_variant)]
+enum FrameAt {
+    /// A whole frame with a valid CRC, and its length.
+    Frame(MAVLinkMessageRaw, usize),
+    /// A whole frame with the 32-bit system id flag (not checked further), and its length.
+    Sysid32(usize),
+    /// A MAVLink 2 start with an incompatibility flag no standard station sets (not 0x01 or
+    /// 0x02): the frame's layout is unknown.
+    UnknownFlags,
+    /// Anything else: no start byte, a truncated frame, a bad CRC.
+    NotAFrame,
+}
+
+/// What the start of `bytes` is.
+fn frame_at(bytes: &[u8]) -> FrameAt {
     use mavlink::consts::{self, v1, v2};
     use mavlink::{MAVLinkV1MessageRaw, MAV_STX, MAV_STX_V2};
-    let (&stx, rest) = bytes.split_first()?;
-    let payload = usize::from(*rest.first()?);
+    let (Some(&stx), Some(&payload)) = (bytes.first(), bytes.get(1)) else {
+        return FrameAt::NotAFrame;
+    };
+    let payload = usize::from(payload);
     match stx {
         MAV_STX => {
             let len = 1 + v1::HEADER_SIZE + payload + consts::CHECKSUM_SIZE;
+            let Some(frame) = bytes.get(..len) else {
+                return FrameAt::NotAFrame;
+            };
             let mut buf = [0u8; v1::FRAME_SIZE];
-            buf[..len].copy_from_slice(bytes.get(..len)?);
+            buf[..len].copy_from_slice(frame);
             let raw = MAVLinkV1MessageRaw::from_bytes_unparsed(buf);
-            raw.has_valid_crc::<MavMessage>()
-                .then_some((Some(MAVLinkMessageRaw::V1(raw)), len))
+            if raw.has_valid_crc::<MavMessage>() {
+                FrameAt::Frame(MAVLinkMessageRaw::V1(raw), len)
+            } else {
+                FrameAt::NotAFrame
+            }
         }
         MAV_STX_V2 => {
-            let incompat = *rest.get(1)?;
+            let Some(&incompat) = bytes.get(2) else {
+                return FrameAt::NotAFrame;
+            };
             let signature = if incompat & v2::IFLAG_SIGNED != 0 {
                 v2::SIGNATURE_SIZE
             } else {
@@ -171,17 +201,27 @@ fn frame_at(bytes: &[u8]) -> Option<(Option<MAVLinkMessageRaw>, usize)> {
                 0 => {}
                 v2::IFLAG_SYSID32 => {
                     let len = len + v2::SYSID32_EXTRA_HEADER_SIZE;
-                    return (len <= bytes.len()).then_some((None, len));
+                    return if len <= bytes.len() {
+                        FrameAt::Sysid32(len)
+                    } else {
+                        FrameAt::NotAFrame
+                    };
                 }
-                _ => return None,
+                _ => return FrameAt::UnknownFlags,
             }
+            let Some(frame) = bytes.get(..len) else {
+                return FrameAt::NotAFrame;
+            };
             let mut buf = [0u8; consts::MAX_FRAME_SIZE];
-            buf[..len].copy_from_slice(bytes.get(..len)?);
+            buf[..len].copy_from_slice(frame);
             let raw = MAVLinkV2MessageRaw::from_bytes_unparsed(buf);
-            raw.has_valid_crc::<MavMessage>()
-                .then_some((Some(MAVLinkMessageRaw::V2(raw)), len))
+            if raw.has_valid_crc::<MavMessage>() {
+                FrameAt::Frame(MAVLinkMessageRaw::V2(raw), len)
+            } else {
+                FrameAt::NotAFrame
+            }
         }
-        _ => None,
+        _ => FrameAt::NotAFrame,
     }
 }
 
@@ -272,8 +312,16 @@ mod tests {
         let mut sysid32 = hb.clone();
         sysid32[2] = mavlink::consts::v2::IFLAG_SYSID32;
         sysid32.splice(6..6, [0, 0, 0]);
-        let got = FrameDecoder::default().decode_datagram(&[sysid32, st].concat());
+        let mut dec = FrameDecoder::default();
+        let got = dec.decode_datagram(&[sysid32, st.clone()].concat());
         assert_eq!(got.len(), 1);
+        assert_eq!(dec.unknown_flags, 1);
+        // Any other unknown flag (0x04) ends the datagram, and is counted too.
+        let mut odd = hb.clone();
+        odd[2] = 0x04;
+        let mut dec = FrameDecoder::default();
+        assert!(dec.decode_datagram(&[odd, st].concat()).is_empty());
+        assert_eq!(dec.unknown_flags, 1);
     }
 
     #[test]
