@@ -17,10 +17,21 @@
 //!    handled those, target, mode, arming and parameters are as before.
 //!
 //! Bytes come in records, so that one input can interleave both links and the clock:
-//! `[flags]` then `[tag][len][len bytes]...`; flags bit 0 turns signing on; tag % 4 is
-//! 0 = ground-station bytes, 1 = plant bytes, 2 = clock tick (len * 20 ms, no bytes),
-//! 3 = ground-station bytes whose frames the harness signs with the key (a ground station
-//! that holds it).
+//! `[flags]` then `[tag][len][len bytes]...`; flags bit 0 turns signing on on the
+//! ground-station link, bit 1 on the plant link (a plant key, [`PLANT_KEY`]); tag % 8 is
+//! 0 = ground-station bytes, 1 = plant bytes (both as a byte stream, resynchronised at every
+//! start byte), 2 and 6 = clock tick (len * 20 ms, no bytes), 3 and 7 = ground-station bytes
+//! whose frames the harness signs with the key (a ground station that holds it);
+//! 4 = one whole ground-station datagram, 5 = one whole plant datagram, each with a two-byte
+//! little-endian length (up to 65,535 bytes) and decoded as the UDP links decode a datagram
+//! ([`FrameDecoder::decode_datagram`]), then admitted by that link's security layer.
+//!
+//! The rig also times the bridge's work (thread CPU time, so that a shared machine's preemption
+//! is not counted) in the units the runner does it in without a break ([`Rig::slowest`]): decoding and admitting one datagram (the ground-station side), the
+//! vehicle's handling of one message, one control step, one tick (the control side); the
+//! invariant checks are not counted. A datagram larger than the UDP link takes
+//! ([`MAX_DATAGRAM`]) is dropped unread, as the link drops it. `benches/fuzz_steps.rs` runs
+//! many inputs and reports the slowest.
 
 #![allow(deprecated)]
 
@@ -28,7 +39,9 @@ use mavlink::dialects::common::*;
 use mavlink::{MavHeader, Message as _};
 use rovbridge::control::{Stamp, StateSample, Target};
 use rovbridge::link::security::{classify, Class, Verdict};
-use rovbridge::link::{Encoder, FrameDecoder, Inbound, Security, SecurityConfig, SigningKey};
+use rovbridge::link::{
+    Encoder, FrameDecoder, Inbound, Security, SecurityConfig, SigningKey, MAX_DATAGRAM,
+};
 use rovbridge::params::Params;
 use rovbridge::vehicle::{Dest, GateDecision, GateQuery, Mode, TargetGate, Vehicle};
 use std::path::Path;
@@ -40,6 +53,9 @@ pub const KEY: [u8; 32] = [
     0x3a, 0x91, 0x5c, 0x07, 0xe2, 0x44, 0x18, 0xbd, 0x6f, 0x20, 0x8e, 0xd3, 0x71, 0x0c, 0xa5, 0x39,
     0xf6, 0x12, 0x87, 0x4b, 0xc0, 0x5e, 0x23, 0x9a, 0x0d, 0x68, 0xb1, 0x2f, 0xe9, 0x56, 0x74, 0xc8,
 ];
+
+/// The plant key when the input turns plant signing on (flags bit 1).
+pub const PLANT_KEY: [u8; 32] = [0x5a; 32];
 
 /// At most this many outgoing messages per input message (a PARAM_REQUEST_LIST answers with
 /// every parameter; nothing should answer with more).
@@ -92,6 +108,11 @@ pub struct Rig {
     pub vehicle: Vehicle,
     /// The bridge's security layer on the ground-station link.
     pub security: Security,
+    /// The bridge's security layer on the plant link, when plant signing is on.
+    pub plant_security: Option<Security>,
+    /// The longest piece of the bridge's work so far (thread CPU time): decoding and admitting
+    /// one datagram, the vehicle's handling of one message, one control step or one tick.
+    pub slowest: Duration,
     /// A ground station holding [`KEY`] (signs frames for tag-3 records).
     gcs_signer: Security,
     /// Encoder of the structured ground station (system 255, component 190).
@@ -112,6 +133,11 @@ pub struct Rig {
 impl Rig {
     /// A fresh vehicle (disarmed, MANUAL) with signing on or off.
     pub fn new(params: &Params, signing: bool) -> Self {
+        Self::with_plant_signing(params, signing, false)
+    }
+
+    /// A fresh vehicle with ground-station and plant signing each on or off.
+    pub fn with_plant_signing(params: &Params, signing: bool, plant_signing: bool) -> Self {
         let vehicle = Vehicle::new(params.clone(), Box::new(NearGate)).expect("vehicle");
         let key = signing.then(|| SigningKey::from_bytes(KEY));
         let security = Security::new(SecurityConfig {
@@ -125,9 +151,19 @@ impl Rig {
         });
         let mut gcs_signed_enc = Encoder::new(255, 190);
         gcs_signed_enc.set_signing(Some(Arc::new(SigningKey::from_bytes(KEY).signing_data(1))));
+        let plant_security = plant_signing.then(|| {
+            Security::new(SecurityConfig {
+                key: Some(SigningKey::from_bytes(PLANT_KEY)),
+                accept_setup_signing: false,
+                link_id: rovbridge::link::security::PLANT_LINK_ID,
+                ..SecurityConfig::default()
+            })
+        });
         Self {
             vehicle,
             security,
+            plant_security,
+            slowest: Duration::ZERO,
             gcs_signer,
             gcs_enc: Encoder::new(255, 190),
             gcs_signed_enc,
@@ -157,19 +193,68 @@ impl Rig {
             Some((f, r)) => (*f, r),
             None => (0, input),
         };
-        let mut rig = Self::new(params, flags & 1 != 0);
+        let mut rig = Self::with_plant_signing(params, flags & 1 != 0, flags & 2 != 0);
         while let [tag, len, tail @ ..] = rest {
-            let n = usize::from(*len).min(tail.len());
-            let (bytes, tail) = tail.split_at(n);
-            match tag % 4 {
-                0 => rig.gcs_bytes(bytes),
-                1 => rig.plant_bytes(bytes),
-                2 => rig.tick(Duration::from_millis(20 * u64::from(*len))),
-                _ => rig.gcs_bytes_signed_by_holder(bytes),
+            if let (4 | 5, [len_hi, tail @ ..]) = (tag % 8, tail) {
+                let n = usize::from(u16::from_le_bytes([*len, *len_hi])).min(tail.len());
+                let (bytes, tail) = tail.split_at(n);
+                if tag % 8 == 4 {
+                    rig.gcs_datagram(bytes);
+                } else {
+                    rig.plant_datagram(bytes);
+                }
+                rest = tail;
+            } else {
+                let n = usize::from(*len).min(tail.len());
+                let (bytes, tail) = tail.split_at(n);
+                match tag % 4 {
+                    0 => rig.gcs_bytes(bytes),
+                    1 => rig.plant_bytes(bytes),
+                    2 => rig.tick(Duration::from_millis(20 * u64::from(*len))),
+                    _ => rig.gcs_bytes_signed_by_holder(bytes),
+                }
+                rest = if tag % 4 == 2 { &rest[2..] } else { tail };
             }
-            rest = if tag % 4 == 2 { &rest[2..] } else { tail };
         }
         rig
+    }
+
+    /// One whole ground-station datagram, decoded as the UDP link decodes one (up to the first
+    /// byte that is not a frame) and admitted by the security layer.
+    pub fn gcs_datagram(&mut self, bytes: &[u8]) {
+        if bytes.len() > MAX_DATAGRAM {
+            return;
+        }
+        let t0 = cpu_now();
+        let admitted: Vec<_> = self
+            .dec_gcs
+            .decode_datagram(bytes)
+            .into_iter()
+            .map(|d| {
+                let verdict = self.security.admit(&d.inbound);
+                (d.inbound, verdict)
+            })
+            .collect();
+        self.time(t0);
+        for (inbound, verdict) in admitted {
+            self.gcs_admitted(inbound, verdict, true);
+        }
+    }
+
+    fn time(&mut self, since: Duration) {
+        self.slowest = self.slowest.max(cpu_now().saturating_sub(since));
+    }
+
+    /// One whole plant datagram, decoded as the UDP link decodes one and admitted by the plant
+    /// link's security layer when plant signing is on; then one control step.
+    pub fn plant_datagram(&mut self, bytes: &[u8]) {
+        if bytes.len() > MAX_DATAGRAM {
+            return;
+        }
+        let t0 = cpu_now();
+        let frames = self.dec_plant.decode_datagram(bytes);
+        self.time(t0);
+        self.plant_frames(frames.into_iter().map(|d| d.inbound));
     }
 
     /// Ground-station bytes as they arrive on the link (unsigned unless they carry a
@@ -194,18 +279,36 @@ impl Rig {
         }
     }
 
-    /// Plant bytes as they arrive on the plant link (no security there).
+    /// Plant bytes as they arrive on a plant byte stream (admitted by the plant link's security
+    /// layer when plant signing is on).
     pub fn plant_bytes(&mut self, bytes: &[u8]) {
-        for d in self.dec_plant.decode_all(bytes) {
+        let frames = self.dec_plant.decode_all(bytes);
+        self.plant_frames(frames.into_iter().map(|d| d.inbound));
+    }
+
+    fn plant_frames(&mut self, frames: impl Iterator<Item = Inbound>) {
+        for inbound in frames {
+            if let Some(sec) = &self.plant_security {
+                let t0 = cpu_now();
+                let verdict = sec.admit(&inbound);
+                self.time(t0);
+                if verdict != Verdict::Admit {
+                    continue;
+                }
+            }
             let before = self.snapshot();
+            let t0 = cpu_now();
             self.vehicle
-                .handle_plant(self.now, &d.inbound.header, &d.inbound.message);
+                .handle_plant(self.now, &inbound.header, &inbound.message);
+            self.time(t0);
             self.handled += 1;
             self.check(&before, &Cause::Plant, false);
         }
         // The control step after everything that arrived together, as the runner does.
         let before = self.snapshot();
+        let t0 = cpu_now();
         self.vehicle.step(self.now);
+        self.time(t0);
         self.check(&before, &Cause::Step, false);
     }
 
@@ -213,13 +316,19 @@ impl Rig {
     pub fn tick(&mut self, dt: Duration) {
         self.now += dt;
         let before = self.snapshot();
+        let t0 = cpu_now();
         self.vehicle.tick(self.now);
+        self.time(t0);
         self.check(&before, &Cause::Tick, false);
     }
 
     fn gcs_inbound(&mut self, inbound: Inbound, unauthenticated: bool) {
-        let unauthenticated = unauthenticated && self.security.is_signing();
         let verdict = self.security.admit(&inbound);
+        self.gcs_admitted(inbound, verdict, unauthenticated);
+    }
+
+    fn gcs_admitted(&mut self, inbound: Inbound, verdict: Verdict, unauthenticated: bool) {
+        let unauthenticated = unauthenticated && self.security.is_signing();
         if verdict != Verdict::Admit {
             return;
         }
@@ -233,8 +342,10 @@ impl Rig {
             );
         }
         let before = self.snapshot();
+        let t0 = cpu_now();
         self.vehicle
             .handle_gcs(self.now, &inbound.header, &inbound.message);
+        self.time(t0);
         self.handled += 1;
         self.check(&before, &Cause::Gcs(&inbound.message), unauthenticated);
     }
@@ -274,6 +385,18 @@ impl Rig {
         let frame = self
             .plant_enc
             .encode(&rovbridge::contract::state_message(&sample));
+        let frame = match &self.plant_security {
+            // The vehicle's side holds the plant key too.
+            Some(_) => Security::new(SecurityConfig {
+                key: Some(SigningKey::from_bytes(PLANT_KEY)),
+                link_id: 7,
+                ..SecurityConfig::default()
+            })
+            .outgoing(&frame)
+            .expect("one frame")
+            .into_owned(),
+            None => frame,
+        };
         self.plant_bytes(&frame);
     }
 
@@ -370,6 +493,18 @@ impl Rig {
     }
 }
 
+/// This thread's CPU time (`CLOCK_THREAD_CPUTIME_ID`): the work timed, without the time the
+/// kernel gave the CPU to other work (a shared machine preempts at any point).
+fn cpu_now() -> Duration {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec into `ts`, which outlives the call.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32)
+}
+
 /// Whether `m` is an arm command (COMPONENT_ARM_DISARM with param1 = 1).
 pub fn is_arm_command(m: &MavMessage) -> bool {
     match m {
@@ -419,56 +554,4 @@ pub fn gcs_header() -> MavHeader {
     }
 }
 
-/// Seed inputs for the fuzzer: a flight (state, GUIDED, arm, target, ticks), with and
-/// without signing, plus the same commands unsigned against a signing vehicle.
-pub fn seeds() -> Vec<Vec<u8>> {
-    let mut plant = Encoder::new(1, 1);
-    let mut gcs = Encoder::new(255, 190);
-    let sample = |stamp| StateSample {
-        stamp: Stamp(stamp),
-        eta: [0.0; 6].into(),
-        nu: [0.0; 6].into(),
-    };
-    let flight = [
-        command(MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 4.0]),
-        command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0]),
-        local_target(MavFrame::MAV_FRAME_LOCAL_NED, 0x09F8, [1.0, 2.0, 0.5], 0.3),
-        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-            mavtype: MavType::MAV_TYPE_GCS,
-            ..Default::default()
-        }),
-        MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA {
-            target_system: 1,
-            target_component: 1,
-        }),
-        MavMessage::SETUP_SIGNING(SETUP_SIGNING_DATA {
-            target_system: 1,
-            target_component: 1,
-            initial_timestamp: 0,
-            secret_key: [9; 32],
-        }),
-    ];
-    let mut out = Vec::new();
-    for (flags, gcs_tag) in [(0u8, 0u8), (1, 3), (1, 0)] {
-        let mut input = vec![flags];
-        let mut rec = |tag: u8, bytes: &[u8]| {
-            input.push(tag);
-            input.push(bytes.len() as u8);
-            input.extend_from_slice(bytes);
-        };
-        rec(
-            1,
-            &plant.encode(&rovbridge::contract::state_message(&sample(1_000_000))),
-        );
-        for m in &flight {
-            rec(gcs_tag, &gcs.encode(m));
-            rec(
-                1,
-                &plant.encode(&rovbridge::contract::state_message(&sample(1_020_000))),
-            );
-        }
-        input.extend_from_slice(&[2, 50]);
-        out.push(input);
-    }
-    out
-}
+pub use crate::fuzz_inputs::{seeds, Inputs};

@@ -10,6 +10,7 @@
 
 pub mod ardusub_loop;
 pub mod flood;
+pub mod fuzz_inputs;
 pub mod harness;
 pub mod lockstep;
 mod python;
