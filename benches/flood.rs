@@ -103,6 +103,9 @@ struct Phase {
     preempted: u64,
     /// 1-minute load average at the end of the phase (the machine's other work shows here).
     load: String,
+    /// CPU seconds the bridge's control thread (`rovbridge-control`) and its other threads
+    /// used over the whole run: how busy the flood kept the control thread.
+    cpu: (f64, f64),
 }
 
 fn unix_ns(t: SystemTime) -> u64 {
@@ -197,6 +200,7 @@ async fn phase(kind: Kind, secs: u64, name: String) -> Phase {
     };
 
     let preempted = sim.child.id().map(involuntary_switches).unwrap_or(0);
+    let cpu = sim.child.id().map(thread_cpu).unwrap_or((0.0, 0.0));
     let load = std::fs::read_to_string("/proc/loadavg")
         .ok()
         .and_then(|s| s.split_whitespace().next().map(String::from))
@@ -257,7 +261,36 @@ async fn phase(kind: Kind, secs: u64, name: String) -> Phase {
         log_lines,
         preempted,
         load,
+        cpu,
     }
+}
+
+/// CPU seconds (user + system) of process `pid`'s control thread and of its other threads
+/// (Linux `/proc/PID/task/TID/stat`, in clock ticks of 1/100 s).
+fn thread_cpu(pid: u32) -> (f64, f64) {
+    let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else {
+        return (0.0, 0.0);
+    };
+    let (mut control, mut other) = (0.0, 0.0);
+    for t in tasks.flatten() {
+        let Ok(stat) = std::fs::read_to_string(t.path().join("stat")) else {
+            continue;
+        };
+        // "tid (comm) state ...": fields after the comm's closing parenthesis.
+        let Some((head, rest)) = stat.rsplit_once(')') else {
+            continue;
+        };
+        let f: Vec<&str> = rest.split_whitespace().collect();
+        let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+        // utime and stime are fields 14 and 15 of stat, 12 and 13 after the comm.
+        let secs = (ticks(11) + ticks(12)) / 100.0;
+        if head.contains("rovbridge-contr") {
+            control += secs;
+        } else {
+            other += secs;
+        }
+    }
+    (control, other)
 }
 
 /// The sum of `nonvoluntary_ctxt_switches` over the threads of process `pid` (Linux).
@@ -380,9 +413,9 @@ fn main() {
     println!(
         "| phase | steps | > 1 ms | p50 | p99 | x quiet | p99.9 | max | in-loop p50 / p99 | \
          heartbeats (longest gap) | telemetry | target | flood sent (rate) | bridge log lines | \
-         bridge preempted | load |"
+         bridge preempted | load | CPU s: control thread / other threads |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for p in &phases {
         let target = match p.reached_after {
             Some(t) => format!("reached at {t:.1} s, final {:.3} m", p.final_distance),
@@ -398,12 +431,19 @@ fn main() {
             &p.in_loop,
             quiet_p99,
             &format!(
-                "{} ({:.3} s) | {:.1} Hz | {target} | {flood} | {} | {} | {}",
-                p.heartbeats, p.longest_gap, p.telemetry_hz, p.log_lines, p.preempted, p.load
+                "{} ({:.3} s) | {:.1} Hz | {target} | {flood} | {} | {} | {} | {:.1} / {:.1}",
+                p.heartbeats,
+                p.longest_gap,
+                p.telemetry_hz,
+                p.log_lines,
+                p.preempted,
+                p.load,
+                p.cpu.0,
+                p.cpu.1
             ),
         );
     }
-    row("all quiet", &qs, &ql, quiet_p99, " | | | | | | ");
+    row("all quiet", &qs, &ql, quiet_p99, " | | | | | | | ");
     for kind in [Kind::Mixed, Kind::Garbage, Kind::Valid] {
         let (fs, fl) = pooled(&phases, kind);
         row(
@@ -411,7 +451,7 @@ fn main() {
             &fs,
             &fl,
             quiet_p99,
-            " | | | | | | ",
+            " | | | | | | | ",
         );
     }
     println!();

@@ -390,3 +390,24 @@ fn allow_list_drops_changes_from_others_but_not_reads() {
     assert_eq!(sec.admit(&inbound(&ours.encode(&arm()))), Verdict::Admit);
     assert_eq!(sec.counters().not_allowed, 1);
 }
+
+#[test]
+fn with_an_allow_list_only_an_allowed_station_may_set_up_signing() {
+    let sec = Security::new(SecurityConfig {
+        accept_setup_signing: true,
+        allowed_gcs: fixed_allow_list(Some([255u8].into_iter().collect())),
+        ..Default::default()
+    });
+    let mut stranger = Encoder::new(66, 190);
+    assert_eq!(
+        sec.admit(&inbound(&stranger.encode(&setup_signing(KEY)))),
+        Verdict::Refused(Refusal::NotAllowed)
+    );
+    assert!(!sec.is_signing(), "a stranger's key is not taken");
+    let mut ours = Encoder::new(255, 190);
+    assert_eq!(
+        sec.admit(&inbound(&ours.encode(&setup_signing(KEY)))),
+        Verdict::Consumed
+    );
+    assert!(sec.is_signing());
+}
