@@ -20,7 +20,6 @@ use crate::plant_protocol::{apply_events, hand_to_vehicle, PlantProtocol};
 use crate::vehicle::{Completion, Dest, Effect, Request, Vehicle, PLANT_COMPONENT_ID, SYSTEM_ID};
 use mavlink::dialects::common::MavMessage;
 use std::collections::BTreeSet;
-use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
@@ -28,23 +27,10 @@ use std::time::{SystemTime, UNIX_EPOCH};
 use tokio::sync::{mpsc, oneshot, watch};
 use tokio::time::{Instant, MissedTickBehavior};
 
-/// An admitted ground-station message and who sent it (its datagram's address; `None` on a
-/// serial link).
-pub(super) struct Asked {
-    pub inbound: Inbound,
-    pub from: Option<SocketAddr>,
-}
-
-/// An answer and the station it goes to (`None`: every peer).
-pub(super) struct Answer {
-    pub message: MavMessage,
-    pub to: Option<SocketAddr>,
-}
-
 /// What the ground-station side hands the control side.
 pub(super) struct FromGcs {
     /// Admitted ground-station messages.
-    pub messages: mpsc::Receiver<Asked>,
+    pub messages: mpsc::Receiver<Inbound>,
     /// What the ground-station link's security layer has to say (key changes, refusals).
     pub notices: mpsc::UnboundedReceiver<Notice>,
 }
@@ -53,8 +39,8 @@ pub(super) struct FromGcs {
 pub(super) struct ToGcs {
     /// Heartbeat, streams, status texts: what the ground station must keep hearing.
     pub telemetry: mpsc::Sender<MavMessage>,
-    /// Answers to ground-station messages, each for the station that asked.
-    pub answers: mpsc::Sender<Answer>,
+    /// Answers to ground-station messages.
+    pub answers: mpsc::Sender<MavMessage>,
 }
 
 /// What the control side needs besides its links.
@@ -105,8 +91,7 @@ pub(super) fn spawn(
 #[derive(Clone, Copy)]
 enum Kind {
     Telemetry,
-    /// Answers to the message of this sender.
-    Answer(Option<SocketAddr>),
+    Answer,
 }
 
 async fn run(side: ControlSide) -> Result<(), LinkError> {
@@ -194,9 +179,9 @@ async fn run(side: ControlSide) -> Result<(), LinkError> {
                 Kind::Telemetry
             }
             m = from_gcs.messages.recv(), if gcs_open => match m {
-                Some(Asked { inbound: m, from }) => {
+                Some(m) => {
                     vehicle.handle_gcs(clock.now(), &m.header, &m.message);
-                    Kind::Answer(from)
+                    Kind::Answer
                 }
                 // The ground-station side ended: the run is ending.
                 None => {
@@ -208,19 +193,13 @@ async fn run(side: ControlSide) -> Result<(), LinkError> {
         for (dest, msg) in vehicle.drain() {
             match dest {
                 Dest::Gcs => {
-                    let sent = match kind {
-                        // What the vehicle says (a status text) every station hears, as
-                        // ArduPilot's STATUSTEXT goes to every channel.
-                        Kind::Answer(to) if !matches!(msg, MavMessage::STATUSTEXT(_)) => to_gcs
-                            .answers
-                            .try_send(Answer { message: msg, to })
-                            .map_err(|_| &services.counters.answers_dropped),
-                        _ => to_gcs
-                            .telemetry
-                            .try_send(msg)
-                            .map_err(|_| &services.counters.telemetry_dropped),
+                    let (queue, dropped) = match kind {
+                        Kind::Telemetry => {
+                            (&to_gcs.telemetry, &services.counters.telemetry_dropped)
+                        }
+                        Kind::Answer => (&to_gcs.answers, &services.counters.answers_dropped),
                     };
-                    if let Err(dropped) = sent {
+                    if queue.try_send(msg).is_err() {
                         dropped.fetch_add(1, Ordering::Relaxed);
                     }
                 }

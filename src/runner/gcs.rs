@@ -7,22 +7,15 @@
 //! Fairness here: telemetry first (the heartbeat and the streams are never behind a flood),
 //! then inbound datagrams and answers in turn (one queued answer after each message taken in),
 //! so a flood of requests neither starves the answers to the real station nor the reading of
-//! its datagrams. Each sender may hand the control side only so many messages a second
-//! ([`InboundLimiter`]: proven stations each their own share, unproven senders one between
-//! them), so a valid flood costs the control thread a bounded time. An answer goes to the
-//! station that asked only (as ArduPilot answers on the channel a request came in on), so the
-//! answers to a flood go to the flood. It also reopens a lost serial device ([`super::Services::gcs_reopen`]),
+//! its datagrams. It also reopens a lost serial device ([`super::Services::gcs_reopen`]),
 //! writes the signing replay state back every [`REPLAY_SAVE_EVERY`], and records the tlog.
 
-use super::control::{Answer, Asked};
-use super::limiter::InboundLimiter;
 use super::{stop_if_fatal, QueueCounters, REOPEN_EVERY, REPLAY_SAVE_EVERY};
 use crate::link::security::Notice;
 use crate::link::tlog::Tlog;
 use crate::link::{Encoder, Inbound, Link, LinkAddr, LinkError, Security};
 use crate::vehicle::{COMPONENT_ID, SYSTEM_ID};
 use mavlink::dialects::common::MavMessage;
-use std::net::SocketAddr;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
 use tokio::sync::mpsc;
@@ -30,10 +23,10 @@ use tokio::time::{Instant, MissedTickBehavior};
 
 /// The ground-station side's queues to and from the control side.
 pub(super) struct Queues {
-    pub to_control: mpsc::Sender<Asked>,
+    pub to_control: mpsc::Sender<Inbound>,
     pub notices: mpsc::UnboundedSender<Notice>,
     pub telemetry: mpsc::Receiver<MavMessage>,
-    pub answers: mpsc::Receiver<Answer>,
+    pub answers: mpsc::Receiver<MavMessage>,
     pub counters: Arc<QueueCounters>,
 }
 
@@ -45,8 +38,6 @@ pub(super) struct GcsSide<'a> {
     /// Where to open the link again when it is lost for good (`None`: the loss ends the run).
     pub reopen: Option<LinkAddr>,
     pub security: Option<Arc<Security>>,
-    /// Each sender's share of the control side's time ([`InboundLimiter`]).
-    pub limiter: InboundLimiter,
 }
 
 impl GcsSide<'_> {
@@ -63,7 +54,7 @@ impl GcsSide<'_> {
                 biased;
                 Some(m) = self.queues.telemetry.recv() => {
                     if up {
-                        self.send(&mut enc, &m, None);
+                        self.send(&mut enc, &m);
                     }
                 }
                 _ = replay_save.tick() => {
@@ -75,7 +66,7 @@ impl GcsSide<'_> {
                     Ok(m) => {
                         self.take_in(m);
                         if let Ok(a) = self.queues.answers.try_recv() {
-                            self.send(&mut enc, &a.message, a.to);
+                            self.send(&mut enc, &a);
                         }
                     }
                     Err(e) if e.is_fatal() && self.reopen.is_some() => {
@@ -87,7 +78,7 @@ impl GcsSide<'_> {
                 },
                 Some(a) = self.queues.answers.recv() => {
                     if up {
-                        self.send(&mut enc, &a.message, a.to);
+                        self.send(&mut enc, &a);
                     }
                 }
                 _ = tokio::time::sleep_until(reopen_tried + REOPEN_EVERY), if !up => {
@@ -104,26 +95,13 @@ impl GcsSide<'_> {
         }
     }
 
-    /// One admitted message: recorded, and passed on to the control side with its sender's
-    /// address unless the sender is over its rate ([`InboundLimiter`]) or the queue is full
-    /// (dropped and counted).
+    /// One admitted message: recorded, passed on to the control side (dropped and counted
+    /// when its queue is full), and whatever the security layer has to say with it.
     fn take_in(&mut self, m: Inbound) {
         if let Some(log) = self.tlog {
             log.record(&m.frame);
         }
-        let sender = self.link.rx.last_sender();
-        if !self.limiter.allow(sender, std::time::Instant::now()) {
-            self.queues
-                .counters
-                .inbound_rate_limited
-                .fetch_add(1, Ordering::Relaxed);
-            return;
-        }
-        let asked = Asked {
-            inbound: m,
-            from: sender.map(|s| s.addr),
-        };
-        if self.queues.to_control.try_send(asked).is_err() {
+        if self.queues.to_control.try_send(m).is_err() {
             self.queues
                 .counters
                 .inbound_dropped
@@ -141,11 +119,10 @@ impl GcsSide<'_> {
         }
     }
 
-    /// Sends `m` to `to` only, or to every peer for `None`.
-    fn send(&self, enc: &mut Encoder, m: &MavMessage, to: Option<SocketAddr>) {
+    fn send(&self, enc: &mut Encoder, m: &MavMessage) {
         let frame = enc.encode(m);
         // Logged as it went on the wire: after signing.
-        if let (Some(log), Some(wire)) = (self.tlog, self.link.tx.send_frame_to(&frame, to)) {
+        if let (Some(log), Some(wire)) = (self.tlog, self.link.tx.send_frame(&frame)) {
             log.record(&wire);
         }
     }

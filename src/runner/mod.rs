@@ -9,10 +9,8 @@
 //!   reads, decodes and admits (security layer) every datagram, passes only admitted messages
 //!   on through a bounded queue ([`GCS_INBOUND_QUEUE`]), and encodes, signs and sends what the
 //!   vehicle says, telemetry before answers, each in a bounded queue of its own
-//!   ([`TELEMETRY_QUEUE`], [`ANSWER_QUEUE`]); an answer goes to the station that asked only.
-//!   Each sender hands the control side at most [`limiter::PER_SENDER`] messages a second
-//!   (unproven senders share one such rate). Full queues and senders over their rate drop and
-//!   count ([`QueueCounters`]) instead of waiting.
+//!   ([`TELEMETRY_QUEUE`], [`ANSWER_QUEUE`]). Full queues drop and count
+//!   ([`QueueCounters`]) instead of waiting.
 //!
 //! What the vehicle asks for that takes longer than a control cycle ([`Request`](crate::vehicle::Request): solving a
 //! certificate, writing the parameter file) runs on the blocking pool; its outcome comes back
@@ -26,7 +24,6 @@
 
 mod control;
 mod gcs;
-pub mod limiter;
 mod step_log;
 
 pub use step_log::StepLog;
@@ -227,7 +224,6 @@ pub async fn run_with(
         tlog: tlog.as_ref(),
         reopen: gcs_reopen,
         security: security.clone(),
-        limiter: limiter::InboundLimiter::default(),
     };
     let lost = || LinkError::Closed("control thread".into());
     let mut control_result = None;
@@ -270,10 +266,8 @@ pub const ANSWER_QUEUE: usize = 256;
 /// What the queues between the two sides dropped because they were full.
 #[derive(Debug, Default)]
 pub struct QueueCounters {
-    /// Admitted ground-station messages not handed to the control side: queue full.
+    /// Admitted ground-station messages not handed to the control side.
     pub inbound_dropped: AtomicU64,
-    /// ... sender over its rate ([`limiter`]).
-    pub inbound_rate_limited: AtomicU64,
     /// Telemetry messages not sent.
     pub telemetry_dropped: AtomicU64,
     /// Answers not sent.
@@ -284,19 +278,17 @@ impl QueueCounters {
     /// Logs what was dropped, if anything (at the end of a run).
     fn log(&self) {
         let get = |c: &AtomicU64| c.load(Ordering::Relaxed);
-        let (i, r, t, a) = (
+        let (i, t, a) = (
             get(&self.inbound_dropped),
-            get(&self.inbound_rate_limited),
             get(&self.telemetry_dropped),
             get(&self.answers_dropped),
         );
-        if i + r + t + a > 0 {
+        if i + t + a > 0 {
             tracing::warn!(
                 inbound = i,
-                rate_limited = r,
                 telemetry = t,
                 answers = a,
-                "messages dropped between the ground-station and the control side (queues full, senders over their rate)"
+                "messages dropped between the ground-station and the control side (queues full)"
             );
         }
     }

@@ -147,15 +147,6 @@ pub fn gcs_heartbeat() -> MavMessage {
     })
 }
 
-/// Who sent a message on a UDP link ([`LinkRx::last_sender`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub struct Sender {
-    /// The datagram's source address.
-    pub addr: SocketAddr,
-    /// A proven station (an admitted heartbeat) or the link's configured peer.
-    pub proven: bool,
-}
-
 /// A message received on a link.
 #[derive(Debug, Clone)]
 pub struct Inbound {
@@ -265,34 +256,6 @@ impl LinkTx {
         }
         Some(bytes)
     }
-
-    /// Like [`LinkTx::send_frame`], but to `to` only (the station that asked, as ArduPilot
-    /// answers on the channel a request came in on); `None`, or a link without addresses
-    /// (serial: one peer), sends as [`LinkTx::send_frame`] does.
-    pub fn send_frame_to<'a>(
-        &self,
-        bytes: &'a [u8],
-        to: Option<SocketAddr>,
-    ) -> Option<Cow<'a, [u8]>> {
-        let (TxKind::Udp(u), Some(to)) = (&self.inner, to) else {
-            return self.send_frame(bytes);
-        };
-        let bytes = match &self.security {
-            None => Cow::Borrowed(bytes),
-            Some(sec) => match sec.outgoing(bytes) {
-                Some(b) => b,
-                None => {
-                    LinkStats::add(&self.stats.send_errors, 1);
-                    return None;
-                }
-            },
-        };
-        match u.send_to_one(&bytes, to) {
-            Ok(()) => LinkStats::add(&self.stats.sent, 1),
-            Err(_) => LinkStats::add(&self.stats.send_errors, 1),
-        }
-        Some(bytes)
-    }
 }
 
 impl LinkRx {
@@ -329,16 +292,6 @@ impl LinkRx {
     pub fn stamp_arrivals(&mut self) {
         if let RxKind::Udp(u) = &mut self.inner {
             u.stamp_arrivals = true;
-        }
-    }
-
-    /// Who sent the message [`LinkRx::recv`] returned last: its address, and whether it is a
-    /// proven station ([`peers`]: an admitted heartbeat) or the link's configured peer
-    /// (`udpout`); `None` on a serial link (one peer, no address).
-    pub fn last_sender(&self) -> Option<Sender> {
-        match &self.inner {
-            RxKind::Udp(u) => u.last_sender(),
-            RxKind::Serial(_) => None,
         }
     }
 

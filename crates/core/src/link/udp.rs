@@ -45,14 +45,6 @@ impl UdpTx {
         self.fixed
     }
 
-    /// Sends to `to` only (the station that asked).
-    pub(crate) fn send_to_one(&self, bytes: &[u8], to: SocketAddr) -> std::io::Result<()> {
-        match &self.sender {
-            Some(s) => s.send_to(bytes, to).map(|_| ()),
-            None => self.socket.try_send_to(bytes, to).map(|_| ()),
-        }
-    }
-
     /// Sends to every peer; one peer that cannot take it (a full buffer, an ICMP error) does
     /// not keep the others from getting it. The first error is returned.
     pub(crate) fn send(&self, bytes: &[u8]) -> std::io::Result<()> {
@@ -98,8 +90,6 @@ pub(crate) struct UdpRx {
     queue: VecDeque<(Inbound, SocketAddr)>,
     /// Where the datagram of the message returned last came from.
     last_from: Option<SocketAddr>,
-    /// The link's configured peer (`udpout`), trusted like a proven one.
-    fixed: Option<SocketAddr>,
     stats: Arc<LinkStats>,
     name: String,
     buf: Vec<u8>,
@@ -198,14 +188,6 @@ impl UdpRx {
         Ok(())
     }
 
-    /// Who sent the message returned last.
-    pub(crate) fn last_sender(&self) -> Option<super::Sender> {
-        self.last_from.map(|addr| super::Sender {
-            addr,
-            proven: Some(addr) == self.fixed || lock(&self.peers).is_proven(addr),
-        })
-    }
-
     /// The sender of the message returned last proved itself (an admitted heartbeat).
     pub(crate) fn prove_last(&self) {
         if let Some(from) = self.last_from {
@@ -296,7 +278,6 @@ pub(super) fn from_socket(socket: UdpSocket, fixed: Option<SocketAddr>) -> Link 
         decoder: FrameDecoder::default(),
         queue: VecDeque::new(),
         last_from: None,
-        fixed,
         stats: stats.clone(),
         name: format!("udp:{local}"),
         // One byte more than the largest datagram taken: a larger one fills it.
