@@ -427,3 +427,24 @@ fn another_links_layer_shares_the_key_but_not_the_trust_for_setup_signing() {
         "link id 1 in the signature"
     );
 }
+
+#[test]
+fn with_an_allow_list_only_an_allowed_station_may_set_up_signing() {
+    let sec = Security::new(SecurityConfig {
+        accept_setup_signing: true,
+        allowed_gcs: fixed_allow_list(Some([255u8].into_iter().collect())),
+        ..Default::default()
+    });
+    let mut stranger = Encoder::new(66, 190);
+    assert_eq!(
+        sec.admit(&inbound(&stranger.encode(&setup_signing(KEY)))),
+        Verdict::Refused(Refusal::NotAllowed)
+    );
+    assert!(!sec.is_signing(), "a stranger's key is not taken");
+    let mut ours = Encoder::new(255, 190);
+    assert_eq!(
+        sec.admit(&inbound(&ours.encode(&setup_signing(KEY)))),
+        Verdict::Consumed
+    );
+    assert!(sec.is_signing());
+}
