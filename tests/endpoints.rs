@@ -142,14 +142,17 @@ async fn stations_on_udpout_tcpin_and_serial_command_in_turn_and_are_routed_betw
         from_system(&mut b, 255, w, hb).await.is_some(),
         "A's heartbeat on B"
     );
-    assert!(
-        from_system(&mut a, 200, w, hb).await.is_some(),
-        "B's heartbeat on A"
-    );
-    assert!(
-        from_system(&mut a, 201, w, hb).await.is_some(),
-        "C's heartbeat on A"
-    );
+    // B's and C's heartbeats reach A in either order: look for both at once.
+    let mut on_a = std::collections::BTreeSet::new();
+    let deadline = tokio::time::Instant::now() + w;
+    while on_a.len() < 2 {
+        let left = deadline.saturating_duration_since(tokio::time::Instant::now());
+        let Some(m) = a.recv(left).await else { break };
+        if hb(&m.message).is_some() && [200, 201].contains(&m.header.system_id) {
+            on_a.insert(m.header.system_id);
+        }
+    }
+    assert_eq!(on_a, [200, 201].into(), "B's and C's heartbeats on A");
 
     // Commanding in turn: A arms in GUIDED, B and then C send targets.
     a.arm_guided().await;

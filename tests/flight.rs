@@ -84,10 +84,17 @@ async fn targets_need_guided_and_arming_and_our_system_id() {
             ..Default::default()
         },
     ));
-    let t = gcs
-        .wait_text("Target refused", Duration::from_secs(5))
-        .await;
-    assert!(t.contains("system 7"), "{t}");
+    // Addressed to another system, it is routed there (ArduPilot's MAVLink_routing), not taken
+    // or answered here: our own next target is the one flown.
+    gcs.target(
+        MavFrame::MAV_FRAME_LOCAL_NED,
+        POS_ONLY_WITH_YAW,
+        [0.5, 0.0, 0.0],
+        0.0,
+    );
+    gcs.wait_accepted([0.5, 0.0, 0.0]).await;
+    let echo = gcs.echoed_target().await;
+    assert_eq!((echo.x, echo.y, echo.z), (0.5, 0.0, 0.0));
     // An unknown command is UNSUPPORTED at once.
     let r = gcs
         .command(

@@ -484,8 +484,10 @@ impl Vehicle {
     }
 
     fn answer_timesync(&mut self, dest: Dest, t: &TIMESYNC_DATA) {
+        // tc1 = 0 marks a request (MAVLink's TIMESYNC): a reply at the clock's zero (lockstep
+        // before the first sample) says 1 ns instead, or the asker would take it for a request.
         let reply = MavMessage::TIMESYNC(TIMESYNC_DATA {
-            tc1: self.now.as_nanos() as i64,
+            tc1: (self.now.as_nanos() as i64).max(1),
             ts1: t.ts1,
             target_system: 0,
             target_component: 0,

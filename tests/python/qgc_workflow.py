@@ -142,8 +142,12 @@ def fields(g):
     g.wait_local((0, 0, 1.6), 0.1, 60)
     low = g.recv(["BATTERY_STATUS"], 20, lambda b: b.current_battery > 100,
                  "current above the electronics' 1 A under thrust")
-    check(low.voltages[0] / 1000.0 < idle - 0.01,
-          f"voltage sags under thrust: {idle:.3f} -> {low.voltages[0] / 1000.0:.3f} V")
+    # On the vehicle's clock (lockstep is paced at real time) the hold comes some 25 s after
+    # the idle reading: the sag is the pack's 30 mOhm times the extra current, plus that
+    # discharge, a few mV (sitl/src/battery.rs).
+    check(low.current_battery > bs.current_battery and low.voltages[0] < bs.voltages[0] - 2,
+          f"voltage sags under thrust: {idle:.3f} V at {bs.current_battery / 100:.2f} A -> "
+          f"{low.voltages[0] / 1000.0:.3f} V at {low.current_battery / 100:.2f} A")
 
     # A ground station's origin replaces the file's: GPS_GLOBAL_ORIGIN and HOME_POSITION resent.
     new = (473977418, 85455938)

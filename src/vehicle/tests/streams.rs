@@ -173,3 +173,24 @@ fn streams_carry_depth_and_the_global_position() {
     r.guided_armed();
     assert_eq!(r.v.build(ids::NAV_CONTROLLER_OUTPUT).unwrap().len(), 1);
 }
+
+/// A TIMESYNC request answered at the clock's zero (lockstep before the first sample) still
+/// reads as an answer: tc1 = 0 would make the asker take it for a request of ours.
+#[test]
+fn a_timesync_answer_at_time_zero_is_not_a_request() {
+    let mut v = Vehicle::new(params(), Box::new(NearGate)).unwrap();
+    let request = MavMessage::TIMESYNC(TIMESYNC_DATA {
+        tc1: 0,
+        ts1: 4242,
+        ..Default::default()
+    });
+    v.handle_gcs(Duration::ZERO, &MavHeader::default(), &request);
+    let reply = v
+        .drain()
+        .find_map(|(_, m)| match m {
+            MavMessage::TIMESYNC(t) if t.ts1 == 4242 => Some(t.tc1),
+            _ => None,
+        })
+        .expect("an answer");
+    assert_ne!(reply, 0);
+}
