@@ -25,22 +25,14 @@ async fn start(params: &Path, extra: &[&str]) -> (Proc, String) {
 
 /// Runs the script's `scenario` against the bridge at `gcs`; panics with its output on failure.
 async fn script(scenario: &str, gcs: &str) -> String {
-    let out = tokio::process::Command::new(python())
-        .arg(root().join("tests/python/gcs_compat.py"))
-        .args([scenario, "--connect", &format!("udpout:{gcs}")])
-        .kill_on_drop(true)
-        .output();
-    let out = tokio::time::timeout(Duration::from_secs(400), out)
-        .await
-        .expect("gcs_compat.py finishes")
-        .expect("python runs");
-    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        out.status.success() && stdout.contains(&format!("PASS {scenario}")),
-        "gcs_compat.py {scenario} failed:\n{stdout}\n{stderr}"
-    );
-    stdout
+    let connect = format!("udpout:{gcs}");
+    run_scenario(
+        "gcs_compat.py",
+        scenario,
+        &connect,
+        Duration::from_secs(400),
+    )
+    .await
 }
 
 #[tokio::test]

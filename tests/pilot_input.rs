@@ -29,22 +29,15 @@ async fn fly(scenario: &str) {
     let args = sim_args(&params, "udpin:127.0.0.1:0", &[]);
     let sim = spawn_ready(&rovbridge_bin(), &args).await;
     let gcs = ready_field(&sim.ready, "gcs");
-    let out = tokio::process::Command::new(python())
-        .arg(root().join("tests/python/pilot_input.py"))
-        .args([scenario, "--connect", &format!("udpout:{gcs}")])
-        .kill_on_drop(true)
-        .output();
-    let out = tokio::time::timeout(Duration::from_secs(240), out)
-        .await
-        .expect("pilot_input.py finishes")
-        .expect("python runs");
+    let connect = format!("udpout:{gcs}");
+    run_scenario(
+        "pilot_input.py",
+        scenario,
+        &connect,
+        Duration::from_secs(240),
+    )
+    .await;
     sim.stop().await;
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        out.status.success() && stdout.contains(&format!("PASS {scenario}")),
-        "pilot_input.py {scenario} failed:\n{stdout}\n{stderr}"
-    );
 }
 
 #[tokio::test]

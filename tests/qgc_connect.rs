@@ -20,22 +20,8 @@ async fn run(scenario: &str, tag: &str, extra: &[&str]) {
     let args = sim_args(&params, "udpin:127.0.0.1:0", extra);
     let sim = spawn_ready(&rovbridge_bin(), &args).await;
     let gcs = ready_field(&sim.ready, "gcs");
-    let out = tokio::process::Command::new(python())
-        .arg(root().join("tests/python/qgc_connect.py"))
-        .args([scenario, "--connect", &gcs])
-        .kill_on_drop(true)
-        .output();
-    let out = tokio::time::timeout(Duration::from_secs(400), out)
-        .await
-        .expect("qgc_connect.py finishes")
-        .expect("python runs");
+    run_scenario("qgc_connect.py", scenario, &gcs, Duration::from_secs(400)).await;
     sim.stop().await;
-    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        out.status.success() && stdout.contains(&format!("PASS {scenario}")),
-        "qgc_connect.py {scenario} failed:\n{stdout}\n{stderr}"
-    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -19,22 +19,8 @@ async fn run(scenario: &str, tag: &str) {
     let args = sim_args(&params, "udpin:127.0.0.1:0", &["--lockstep"]);
     let sim = spawn_ready(&rovbridge_bin(), &args).await;
     let gcs = ready_field(&sim.ready, "gcs");
-    let out = tokio::process::Command::new(python())
-        .arg(root().join("tests/python/qgc_workflow.py"))
-        .args([scenario, "--connect", &gcs])
-        .kill_on_drop(true)
-        .output();
-    let out = tokio::time::timeout(Duration::from_secs(300), out)
-        .await
-        .expect("qgc_workflow.py finishes")
-        .expect("python runs");
+    run_scenario("qgc_workflow.py", scenario, &gcs, Duration::from_secs(300)).await;
     sim.stop().await;
-    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        out.status.success() && stdout.contains(&format!("PASS {scenario}")),
-        "qgc_workflow.py {scenario} failed:\n{stdout}\n{stderr}"
-    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

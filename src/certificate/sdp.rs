@@ -293,6 +293,7 @@ impl Problem {
             .direct_solve_method(if self.supernodal { "faer" } else { "qdldl" }.into())
             .build()
             .expect("static clarabel settings are valid");
+        single_threaded_blas();
         let mut solver = match DefaultSolver::new(&p, &q, &a, &b, &cones, settings) {
             Ok(s) => s,
             Err(_) => {
@@ -457,6 +458,20 @@ pub fn values(vars: &[usize], x: &[f64]) -> Vec<f64> {
 /// Evaluates `a . x` for a column vector of variable indices.
 pub fn dvec(vars: &[usize], x: &[f64]) -> DVector<f64> {
     DVector::from_iterator(vars.len(), vars.iter().map(|&v| x[v]))
+}
+
+/// Puts OpenBLAS, under clarabel's dense kernels (the eigen-decompositions of the PSD blocks,
+/// at most 37 × 37 here), on one thread, once per process. At these sizes its thread pool only
+/// adds contention: with the four axes' margin searches on their own threads, `certify
+/// --margins` took 115 s per axis with the pool and 6 s in all without it.
+fn single_threaded_blas() {
+    extern "C" {
+        fn openblas_set_num_threads(threads: std::os::raw::c_int);
+    }
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    // SAFETY: OpenBLAS's documented setter, linked through openblas-src; it takes a thread
+    // count and is called once, before this process's first solve.
+    ONCE.call_once(|| unsafe { openblas_set_num_threads(1) });
 }
 
 #[cfg(test)]

@@ -16,7 +16,7 @@ pub mod lockstep;
 mod python;
 pub mod signing;
 
-pub use python::{python, python_with};
+pub use python::{python, python_with, run_scenario};
 
 use mavlink::dialects::common::*;
 use rovbridge::link::{Encoder, Inbound, Link};

@@ -99,6 +99,33 @@ fn missing_modules<'a>(
     ))
 }
 
+/// Runs `scenario` of the ground-station script `tests/python/{script}` against the bridge at
+/// `connect` (a pymavlink connection string), within `within`; panics with the script's output
+/// unless it exits 0 and prints `PASS {scenario}`. Returns its standard output.
+pub async fn run_scenario(
+    script: &str,
+    scenario: &str,
+    connect: &str,
+    within: std::time::Duration,
+) -> String {
+    let out = tokio::process::Command::new(python())
+        .arg(crate::root().join("tests/python").join(script))
+        .args([scenario, "--connect", connect])
+        .kill_on_drop(true)
+        .output();
+    let out = tokio::time::timeout(within, out)
+        .await
+        .unwrap_or_else(|_| panic!("{script} {scenario} did not finish within {within:?}"))
+        .expect("python runs");
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success() && stdout.contains(&format!("PASS {scenario}")),
+        "{script} {scenario} failed:\n{stdout}\n{stderr}"
+    );
+    stdout
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -31,23 +31,35 @@ impl Vehicle {
 
     // ------------------------------------------------------------ upload
 
+    /// The station an upload message (MISSION_COUNT, MISSION_WRITE_PARTIAL_LIST) comes from, if
+    /// it is addressed to us and of a type we keep; one of another type is answered
+    /// MAV_MISSION_UNSUPPORTED.
+    fn upload_sender(
+        &mut self,
+        h: &MavHeader,
+        target: (u8, u8),
+        t: MavMissionType,
+    ) -> Option<(u8, u8)> {
+        if !for_us(target.0, target.1) {
+            return None;
+        }
+        let from = sender(h);
+        if !mission_type_ok(t) {
+            self.mission_ack(from, MavMissionResult::MAV_MISSION_UNSUPPORTED, t);
+            return None;
+        }
+        Some(from)
+    }
+
     pub(in crate::vehicle) fn handle_mission_count(
         &mut self,
         h: &MavHeader,
         m: &MISSION_COUNT_DATA,
     ) {
-        if !for_us(m.target_system, m.target_component) {
+        let target = (m.target_system, m.target_component);
+        let Some(from) = self.upload_sender(h, target, m.mission_type) else {
             return;
-        }
-        let from = sender(h);
-        if !mission_type_ok(m.mission_type) {
-            self.mission_ack(
-                from,
-                MavMissionResult::MAV_MISSION_UNSUPPORTED,
-                m.mission_type,
-            );
-            return;
-        }
+        };
         if usize::from(m.count) > MAX_ITEMS {
             self.say(
                 MavSeverity::MAV_SEVERITY_WARNING,
@@ -80,18 +92,10 @@ impl Vehicle {
         h: &MavHeader,
         m: &MISSION_WRITE_PARTIAL_LIST_DATA,
     ) {
-        if !for_us(m.target_system, m.target_component) {
+        let target = (m.target_system, m.target_component);
+        let Some(from) = self.upload_sender(h, target, m.mission_type) else {
             return;
-        }
-        let from = sender(h);
-        if !mission_type_ok(m.mission_type) {
-            self.mission_ack(
-                from,
-                MavMissionResult::MAV_MISSION_UNSUPPORTED,
-                m.mission_type,
-            );
-            return;
-        }
+        };
         let stored = self.mission.items.len() as i32;
         let (start, end) = (i32::from(m.start_index), i32::from(m.end_index));
         if start < 0 || start > stored || end > stored || end < start || end as usize >= MAX_ITEMS {
