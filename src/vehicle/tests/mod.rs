@@ -6,6 +6,7 @@
 mod commands;
 mod ftp;
 mod mission;
+mod mission_items;
 mod parameters;
 mod pilot;
 mod plant;
