@@ -27,6 +27,9 @@
 //! ALT_HOLD, whose stabiliser and depth law must keep their share: a BlueROV2 pushed at half its
 //! surge thrust is far past its critical Munk speed and pitches out of any depth hold.
 //!
+//! An accepted MANUAL_CONTROL is also a heartbeat of its station for the GCS failsafe, as in
+//! ArduSub (`ArduSub/GCS_MAVLink_Sub.cpp`, `sysid_mygcs_seen`).
+//!
 //! The pilot-input failsafe (`ArduSub/failsafe.cpp`, `failsafe_pilot_input_check`): once pilot
 //! input has been heard, no MANUAL_CONTROL for FS_PILOT_TIMEOUT neutralises the sticks, says
 //! "Lost manual control" and, with FS_PILOT_INPUT 2, disarms.
@@ -191,6 +194,11 @@ impl Vehicle {
         });
         self.pilot.heard_at = Some(self.now);
         self.pilot.lost = false;
+        // "a RC override message is considered to be a 'heartbeat' from the ground station for
+        // failsafe purposes" (ArduSub/GCS_MAVLink_Sub.cpp: sysid_mygcs_seen): it counts as the
+        // station's heartbeat, under the heartbeat's own rule (Failsafes::gcs_heartbeat).
+        self.failsafes
+            .gcs_heartbeat(sysid, self.now, self.allow_list.in_force());
         if self.armed {
             self.steer(dt);
         }

@@ -1,5 +1,6 @@
 //! Pilot input: MANUAL_CONTROL from the allowed station only, MANUAL's thrust, the modes that
-//! were refused before (STABILIZE, ALT_HOLD), and the pilot-input failsafe.
+//! were refused before (STABILIZE, ALT_HOLD), the pilot-input failsafe, and MANUAL_CONTROL as
+//! a ground-station heartbeat.
 
 use super::*;
 
@@ -82,4 +83,63 @@ fn stabilize_and_alt_hold_are_offered_and_the_input_timeout_disarms() {
     }
     assert!(said.iter().any(|t| t == "Lost manual control"), "{said:?}");
     assert!(!r.v.is_armed(), "FS_PILOT_INPUT 2 disarms");
+}
+
+/// The station's HEARTBEAT, as QGroundControl sends it.
+fn gcs_heartbeat() -> MavMessage {
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        mavtype: MavType::MAV_TYPE_GCS,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+        ..Default::default()
+    })
+}
+
+#[test]
+fn manual_control_alone_keeps_the_gcs_failsafe_quiet_as_a_heartbeat() {
+    // ArduSub/GCS_MAVLink_Sub.cpp: MANUAL_CONTROL from the GCS is "considered to be a
+    // 'heartbeat' from the ground station for failsafe purposes". Before, the heartbeat alone
+    // counted: 5 s (FS_GCS_TIMEOUT) of joystick input without one disarmed (FS_GCS_ENABLE 2).
+    let mut r = Rig::new();
+    assert_eq!(
+        r.v.params().failsafe.gcs_action,
+        crate::params::FailsafeAction::Disarm
+    );
+    r.gcs(gcs_heartbeat());
+    let (ack, _) = r.long(
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [1.0, 0., 0., 0., 0., 0., 0.],
+    );
+    assert_eq!(ack, Some(MavResult::MAV_RESULT_ACCEPTED));
+    let mut said = Vec::new();
+    // 8 s of sticks at 10 Hz, no heartbeat: beyond the 5 s timeout.
+    for i in 0..400 {
+        if i % 5 == 0 {
+            said.extend(r.gcs(sticks(0, 500)).iter().filter_map(text));
+        }
+        said.extend(r.state([0.0, 0.0, 0.0]).iter().filter_map(text));
+        r.v.tick(r.now);
+        said.extend(r.out().iter().filter_map(text));
+    }
+    assert!(
+        !said.iter().any(|t| t.contains("GCS")),
+        "no GCS failsafe: {said:?}"
+    );
+    assert!(r.v.is_armed());
+    // A stranger's MANUAL_CONTROL is no heartbeat: with the sticks gone, the failsafe fires.
+    let stranger = MavHeader {
+        system_id: 7,
+        ..GCS
+    };
+    for i in 0..400 {
+        if i % 5 == 0 {
+            r.v.handle_gcs(r.now, &stranger, &sticks(0, 500));
+        }
+        said.extend(r.state([0.0, 0.0, 0.0]).iter().filter_map(text));
+        r.v.tick(r.now);
+        said.extend(r.out().iter().filter_map(text));
+    }
+    assert!(
+        said.iter().any(|t| t.contains("GCS 255 heartbeat lost")),
+        "{said:?}"
+    );
 }
