@@ -55,7 +55,7 @@ pub use allow_list::Effect;
 pub use decision::{GateAcceptance, GateDecision, GateRefusal, TargetRefusal};
 pub use failsafe::FailsafeCause;
 pub use gate::{cache_dir, CertificateGate};
-pub use mission::{Mission, Progress};
+pub use mission::{Mission, Progress, Side};
 pub use mode::Mode;
 pub use plant::STAMP_JUMP_S;
 pub use quiet::LOGGED_TEXTS_PER_SEC;

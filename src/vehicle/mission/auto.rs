@@ -1,25 +1,19 @@
-//! Flying the mission in AUTO, item by item as ArduSub does (`ArduSub/commands_logic.cpp`):
+//! Flying each mission item in AUTO as ArduSub does (`ArduSub/commands_logic.cpp`):
 //! navigation items through the acceptance point, reached within their radius for their hold
 //! time (a leg flown at the DO_CHANGE_SPEED speed moves its setpoint along the leg, each step
-//! decided, `motion`); delays held on the vehicle's clock; DO_CHANGE_SPEED, DO_JUMP and
-//! DO_SET_HOME carried out at once; items ArduSub would skip skipped with its text. And
-//! QGroundControl's legacy guided go-to.
-//!
-//! Unlike ArduPilot, which runs a CONDITION_DELAY beside the navigation item in progress, a
-//! condition here waits in turn: the items after it start when it is over.
+//! decided, `motion`); NAV_DELAY held on the vehicle's clock; DO_CHANGE_SPEED (at once, the leg
+//! in flight too), DO_SET_HOME; items ArduSub would skip skipped with its text. The order they
+//! run in, CONDITION_DELAY beside the navigation item, is `sequence`'s. And QGroundControl's
+//! legacy guided go-to.
 
 use super::items::{self, Action};
 use super::{Item, Progress, DEFAULT_RADIUS};
 use crate::control::{StateSample, Target};
 use crate::model::wrap_angle;
-use crate::vehicle::motion::Motion;
+use crate::vehicle::motion::{Motion, Moving};
 use crate::vehicle::{ids, Dest, Mode, Vehicle};
 use mavlink::dialects::common::*;
 use nalgebra::Vector3;
-
-/// Items run at once (DO_* items, jumps, skips) before one is flown: more is a loop of jumps
-/// with nothing to fly, and pauses the mission.
-const MAX_IMMEDIATE: usize = 1000;
 
 /// The share of a certified speed bound a mission leg may use on each axis: the rest is room
 /// for the vehicle's tracking overshoot, which the run-time speed check would otherwise flag.
@@ -66,88 +60,16 @@ impl Vehicle {
         self.send(Dest::Gcs, mc);
     }
 
-    /// Runs the current item: the immediate ones in turn, until one is flown or waited on.
-    pub(super) fn fly_current(&mut self) {
-        for _ in 0..MAX_IMMEDIATE {
-            let seq = self.mission.current;
-            let Some(item) = self.mission.items.get(usize::from(seq)).copied() else {
-                self.complete_mission();
-                return;
-            };
-            let Some(action) = items::action(item.command) else {
-                return; // never stored
-            };
-            match action {
-                Action::Waypoint
-                | Action::LoiterTime
-                | Action::LoiterUnlimited
-                | Action::ReturnToLaunch => {
-                    if self.fly_to(seq, &item, action) {
-                        return;
-                    }
-                }
-                Action::Delay => {
-                    let seconds = f64::from(item.params[0]);
-                    if seconds.is_finite() && seconds > 0.0 {
-                        self.mission.progress = Progress::Waiting {
-                            since: None,
-                            seconds,
-                        };
-                        let mc = self.mission_current();
-                        self.send(Dest::Gcs, mc);
-                        return;
-                    }
-                    if item.command == MavCmd::MAV_CMD_NAV_DELAY && seconds < 0.0 {
-                        // ArduSub's NAV_DELAY to a time of day (param2..4, UTC).
-                        self.say(
-                            MavSeverity::MAV_SEVERITY_WARNING,
-                            &format!("Mission item {seq}: NAV_DELAY to a UTC time not flown"),
-                        );
-                    }
-                }
-                Action::ChangeSpeed => self.change_speed(&item),
-                Action::SetHome => self.mission_set_home(&item),
-                Action::Jump => {
-                    if let Some(to) = self.jump(seq, &item) {
-                        self.mission.current = to;
-                        continue;
-                    }
-                }
-                Action::Skip => self.say(
-                    MavSeverity::MAV_SEVERITY_WARNING,
-                    &format!("Skipping invalid cmd #{}", items::number(item.command)),
-                ),
-            }
-            // Done at once: reached, on to the next.
-            self.item_reached(seq);
-            if !self.advance() {
-                return;
-            }
-        }
-        self.pause_mission("DO_JUMP loop with nothing to fly");
-    }
-
-    /// Moves to the next item; false (and the mission complete) after the last.
-    fn advance(&mut self) -> bool {
-        let next = self.mission.current + 1;
-        if usize::from(next) < self.mission.items.len() {
-            self.mission.current = next;
-            true
-        } else {
-            self.complete_mission();
-            false
-        }
-    }
-
-    fn item_reached(&mut self, seq: u16) {
+    pub(super) fn item_reached(&mut self, seq: u16) {
         self.send(
             Dest::Gcs,
             MavMessage::MISSION_ITEM_REACHED(MISSION_ITEM_REACHED_DATA { seq }),
         );
     }
 
-    fn complete_mission(&mut self) {
+    pub(super) fn complete_mission(&mut self) {
         self.mission.progress = Progress::Complete;
+        self.mission.side = super::Side::Done;
         self.say(
             MavSeverity::MAV_SEVERITY_INFO,
             &format!("Mission complete: holding at item {}", self.mission.current),
@@ -157,9 +79,10 @@ impl Vehicle {
     }
 
     /// DO_CHANGE_SPEED: param2 m/s for the legs from now on (ArduSub's do_change_speed takes a
-    /// positive speed and ignores the rest). Each leg flies it within the certified speed
-    /// bounds along its own direction ([`Vehicle::leg_speed`]).
-    fn change_speed(&mut self, item: &Item) {
+    /// positive speed and ignores the rest), the leg in flight included (as ArduSub's
+    /// `wp_nav.set_speed_xy`). Each leg flies it within the certified speed bounds along its
+    /// own direction ([`Vehicle::leg_speed`]).
+    pub(super) fn change_speed(&mut self, item: &Item) {
         let v = f64::from(item.params[1]);
         if !(v.is_finite() && v > 0.0) {
             return;
@@ -169,6 +92,47 @@ impl Vehicle {
             MavSeverity::MAV_SEVERITY_INFO,
             &format!("Mission speed {v:.2} m/s"),
         );
+        if matches!(self.mission.progress, Progress::Flying { .. }) {
+            self.respeed_leg(v);
+        }
+    }
+
+    /// The leg in flight at the new mission speed `v`: a moving setpoint goes on from where it
+    /// is; a waypoint proposed whole is flown again from where the vehicle is, along the leg.
+    fn respeed_leg(&mut self, v: f64) {
+        let seq = self.mission.current;
+        let (Some(set), Some(s)) = (self.acceptance.target(), self.fresh_state()) else {
+            return;
+        };
+        if let Some(Moving {
+            motion: Motion::Leg { goal, .. },
+            ..
+        }) = self.motion
+        {
+            let speed = self.leg_speed(seq, &set.position, &goal.position, v);
+            if let Some(m) = self.motion.as_mut() {
+                m.renew(Motion::Leg { goal, speed }, None);
+            }
+            return;
+        }
+        let here = Target {
+            position: Vector3::new(s.eta[0], s.eta[1], s.eta[2]),
+            yaw: set.yaw,
+        };
+        if (here.position - set.position).norm() < 1e-9 {
+            return;
+        }
+        let speed = self.leg_speed(seq, &here.position, &set.position, v);
+        if self
+            .propose_target(here, &format!("mission item {seq}"))
+            .is_ok()
+            && self.start_motion(Motion::Leg { goal: set, speed }).is_ok()
+        {
+            self.say(
+                MavSeverity::MAV_SEVERITY_INFO,
+                &format!("Mission item {seq}: on at {speed:.2} m/s"),
+            );
+        }
     }
 
     /// The speed of a leg from `from` to `to` at the mission speed `v`: lowered, if need be,
@@ -208,7 +172,7 @@ impl Vehicle {
     }
 
     /// DO_SET_HOME in a mission: here (param1 = 1) or at the item's location.
-    fn mission_set_home(&mut self, item: &Item) {
+    pub(super) fn mission_set_home(&mut self, item: &Item) {
         let home = if item.params[0] == 1.0 {
             self.fresh_state()
                 .map(|s| Vector3::new(s.eta[0], s.eta[1], s.eta[2]))
@@ -228,33 +192,8 @@ impl Vehicle {
         }
     }
 
-    /// DO_JUMP at `seq`: the item to jump to while jumps remain (param2; -1 for ever), else none.
-    fn jump(&mut self, seq: u16, item: &Item) -> Option<u16> {
-        let to = item.params[0];
-        let times = item.params[1];
-        let n = self.mission.items.len();
-        if !(to.is_finite() && to >= 1.0 && (to as usize) < n) {
-            self.say(
-                MavSeverity::MAV_SEVERITY_WARNING,
-                &format!("Mission item {seq}: bad DO_JUMP target {to}"),
-            );
-            return None;
-        }
-        if self.mission.jumps.len() != n {
-            self.mission.jumps = vec![0; n];
-        }
-        let done = &mut self.mission.jumps[usize::from(seq)];
-        let forever = times < 0.0;
-        if forever || f32::from(*done) < times {
-            *done = done.saturating_add(1);
-            Some(to as u16)
-        } else {
-            None
-        }
-    }
-
     /// Flies to a navigation item; false when it is skipped (as ArduSub skips it).
-    fn fly_to(&mut self, seq: u16, item: &Item, action: Action) -> bool {
+    pub(super) fn fly_to(&mut self, seq: u16, item: &Item, action: Action) -> bool {
         let source = format!("mission item {seq}");
         let goal = match self.item_goal(item, action) {
             Ok(g) => g,
@@ -366,6 +305,7 @@ impl Vehicle {
         if self.mode != Mode::Auto || !self.armed {
             return;
         }
+        self.side_on_sample(s);
         let seq = self.mission.current;
         match self.mission.progress {
             Progress::Waiting { since, seconds } => {
@@ -416,10 +356,14 @@ impl Vehicle {
         }
     }
 
+    /// Navigation item `seq` is done: on to the next (`sequence`), or the mission is complete.
     fn item_done(&mut self, seq: u16) {
         self.item_reached(seq);
-        if self.advance() {
+        if usize::from(seq) + 1 < self.mission.items.len() {
+            self.mission.current = seq + 1;
             self.fly_current();
+        } else {
+            self.complete_mission();
         }
     }
 

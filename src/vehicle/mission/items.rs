@@ -18,8 +18,11 @@ pub enum Action {
     LoiterUnlimited,
     /// Fly back to home (NAV_RETURN_TO_LAUNCH).
     ReturnToLaunch,
-    /// Hold where the vehicle is for param1 seconds (NAV_DELAY, CONDITION_DELAY).
+    /// Hold where the vehicle is for param1 seconds (NAV_DELAY).
     Delay,
+    /// Beside the navigation item: the do items after it wait param1 seconds
+    /// (CONDITION_DELAY; `ArduSub/commands_logic.cpp`, `do_wait_delay`).
+    ConditionDelay,
     /// The leg speed from now on: param2 m/s (DO_CHANGE_SPEED).
     ChangeSpeed,
     /// Jump to item param1, param2 times (-1: for ever) (DO_JUMP).
@@ -39,7 +42,8 @@ pub fn action(command: MavCmd) -> Option<Action> {
         MAV_CMD_NAV_LOITER_TIME => Action::LoiterTime,
         MAV_CMD_NAV_LOITER_UNLIM => Action::LoiterUnlimited,
         MAV_CMD_NAV_RETURN_TO_LAUNCH => Action::ReturnToLaunch,
-        MAV_CMD_NAV_DELAY | MAV_CMD_CONDITION_DELAY => Action::Delay,
+        MAV_CMD_NAV_DELAY => Action::Delay,
+        MAV_CMD_CONDITION_DELAY => Action::ConditionDelay,
         MAV_CMD_DO_CHANGE_SPEED => Action::ChangeSpeed,
         MAV_CMD_DO_JUMP => Action::Jump,
         MAV_CMD_DO_SET_HOME => Action::SetHome,
@@ -108,6 +112,13 @@ pub fn has_location(command: MavCmd) -> bool {
     )
 }
 
+/// Whether `command` is a navigation command, flown one at a time; the others (do and
+/// condition commands) run beside it (`AP_Mission::is_nav_cmd`: the ids up to
+/// MAV_CMD_NAV_LAST, 95, and NAV_SET_YAW_SPEED).
+pub fn is_nav(command: MavCmd) -> bool {
+    number(command) <= 95 || command == MavCmd::MAV_CMD_NAV_SET_YAW_SPEED
+}
+
 /// The command's number, as ArduSub's "Skipping invalid cmd #N" prints it.
 pub fn number(command: MavCmd) -> u32 {
     command as u32
@@ -137,5 +148,8 @@ mod tests {
         assert_eq!(action(MAV_CMD_DO_SET_SERVO), Some(Action::Skip));
         assert_eq!(action(MAV_CMD_COMPONENT_ARM_DISARM), None);
         assert_eq!(number(MAV_CMD_DO_CHANGE_SPEED), 178);
+        assert!(is_nav(MAV_CMD_NAV_DELAY) && is_nav(MAV_CMD_NAV_SPLINE_WAYPOINT));
+        assert!(is_nav(MAV_CMD_NAV_SET_YAW_SPEED) && is_nav(MAV_CMD_NAV_LAND));
+        assert!(!is_nav(MAV_CMD_CONDITION_DELAY) && !is_nav(MAV_CMD_DO_CHANGE_SPEED));
     }
 }

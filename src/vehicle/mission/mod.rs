@@ -9,11 +9,16 @@
 //! survive mode changes. Hold and delay times run on the vehicle's clock (the state stamps).
 //!
 //! This file holds the stored mission and its items; `items` which commands are stored and
-//! what AUTO does with each, `protocol` the exchange with the ground station, `auto` flying it.
+//! what AUTO does with each, `protocol` the exchange with the ground station, `sequence` the
+//! order AUTO runs them in (ArduPilot's: do and condition items beside the navigation item),
+//! `auto` flying each.
 
 mod auto;
 pub mod items;
 mod protocol;
+mod sequence;
+
+pub use sequence::Side;
 
 use super::geo::{alt_ref, AltRef, Origin};
 use super::{Mode, Vehicle};
@@ -215,7 +220,7 @@ pub enum Progress {
         /// When the vehicle first came within the acceptance radius.
         inside_since: Option<Stamp>,
     },
-    /// Waiting `seconds` on the current target (NAV_DELAY, CONDITION_DELAY), since the first
+    /// Waiting `seconds` on the current target (NAV_DELAY), since the first
     /// sample after the item started.
     Waiting {
         /// When the wait began.
@@ -254,6 +259,8 @@ pub struct Mission {
     speed: Option<f64>,
     /// Jumps made so far by each DO_JUMP item (by index), since the mission started.
     jumps: Vec<u16>,
+    /// The do or condition item running beside the navigation item.
+    side: Side,
 }
 
 impl Default for Mission {
@@ -266,6 +273,7 @@ impl Default for Mission {
             id: 0,
             speed: None,
             jumps: Vec::new(),
+            side: Side::Done,
         }
     }
 }
@@ -284,6 +292,11 @@ impl Mission {
     /// AUTO's progress.
     pub fn progress(&self) -> Progress {
         self.progress
+    }
+
+    /// The do or condition item running beside the navigation item.
+    pub fn side(&self) -> Side {
+        self.side
     }
 
     /// The leg speed DO_CHANGE_SPEED set (m/s), if any.

@@ -2,7 +2,7 @@
 //! MISSION_WRITE_PARTIAL_LIST for a range of items, then MISSION_ITEM_INT or float MISSION_ITEM,
 //! with retries), download, clear, MISSION_SET_CURRENT, and MISSION_ACK.
 
-use super::{mission_type_ok, Item, Progress, Upload, MAX_ITEMS, UPLOAD_RETRY, UPLOAD_TRIES};
+use super::{mission_type_ok, Item, Progress, Side, Upload, MAX_ITEMS, UPLOAD_RETRY, UPLOAD_TRIES};
 use crate::vehicle::{for_us, sender, Dest, Mode, Vehicle};
 use mavlink::dialects::common::*;
 use mavlink::MavHeader;
@@ -341,6 +341,7 @@ impl Vehicle {
             self.say(MavSeverity::MAV_SEVERITY_INFO, "Mission cleared: holding");
         }
         self.mission.progress = Progress::Idle;
+        self.mission.side = Side::Done;
     }
 
     /// MISSION_SET_CURRENT / MAV_CMD_DO_SET_MISSION_CURRENT: fly item `seq` next.

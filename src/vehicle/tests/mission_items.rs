@@ -147,7 +147,7 @@ fn loiter_delay_jump_rtl_and_set_home_fly_as_ardusub_runs_them() {
     let m = MavFrame::MAV_FRAME_MISSION;
     let items = vec![
         wp(0, l, 0, 0, 0.0, 0.0),
-        wp(1, l, 10_000, 0, 0.5, 0.0),
+        wp(1, l, 10_000, 0, 0.5, 0.6),
         cmd(
             2,
             MAV_CMD_NAV_LOITER_TIME,
@@ -174,7 +174,7 @@ fn loiter_delay_jump_rtl_and_set_home_fly_as_ardusub_runs_them() {
             6,
             MAV_CMD_NAV_SPLINE_WAYPOINT,
             l,
-            [0.0; 4],
+            [0.5, 0.0, 0.0, 0.0],
             (0, 10_000, 0.5),
         ),
         cmd(7, MAV_CMD_DO_SET_HOME, l, [0.0; 4], (0, 20_000, 0.5)),
@@ -212,10 +212,13 @@ fn loiter_delay_jump_rtl_and_set_home_fly_as_ardusub_runs_them() {
         said += &texts(&out);
         seen.extend(reached(&out));
     }
-    // Item 1, the loiter, the delay, the jump back to 1 (once, not itself reached), again 1..3,
-    // the jump spent, the servo skipped, the spline as a waypoint, home moved, the delay, RTL
-    // to the new home, then the unlimited loiter holds.
-    assert_eq!(seen, vec![1, 2, 3, 1, 2, 3, 4, 5, 6, 7, 8, 9], "{said}");
+    // As AP_Mission runs it: item 1 (held 0.6 s), the loiter; then the jump back to 1 (once;
+    // a jump is never an item reached) is flown at once with the CONDITION_DELAY (0.4 s)
+    // beside it, and when the delay is over the do items after it run while 1 is held: the
+    // jump, spent, passes to the servo (skipped). Again 1 and the loiter; the spline (a
+    // waypoint held 0.5 s) with the delay beside it, the servo after it; home moved as the
+    // NAV_DELAY starts, RTL to the new home, then the unlimited loiter holds.
+    assert_eq!(seen, vec![1, 2, 3, 5, 1, 2, 3, 5, 6, 7, 8, 9], "{said}");
     assert!(said.contains("Skipping invalid cmd #183"), "{said}");
     let v = |x: f64, y: f64, z: f64| Vector3::new(x, y, z);
     assert_eq!(
@@ -234,6 +237,141 @@ fn loiter_delay_jump_rtl_and_set_home_fly_as_ardusub_runs_them() {
     assert!((t.yaw - std::f64::consts::FRAC_PI_2).abs() < 1e-6);
     assert_eq!(r.v.mission().current(), 10);
     assert!(matches!(r.v.mission().progress(), Progress::Flying { .. }));
+}
+
+/// One sample of a vehicle that follows its target at 0.25 m/s (5 mm a sample), and what
+/// the bridge said.
+fn follow(r: &mut Rig, here: &mut Vector3<f64>) -> Vec<MavMessage> {
+    let to = r.v.target().unwrap().position;
+    let d = to - *here;
+    *here += if d.norm() > 0.005 {
+        d * (0.005 / d.norm())
+    } else {
+        d
+    };
+    r.state([here.x, here.y, here.z])
+}
+
+/// A plan WAYPOINT A, CONDITION_DELAY 5 s, DO_CHANGE_SPEED, WAYPOINT B, as AP_Mission runs it:
+/// when A is reached, B starts at once with the delay beside it, and the speed changes 5 s
+/// later, on the way to B. Before, the condition blocked like a NAV_DELAY: the vehicle waited
+/// 5 s at A, and B started only after the speed change.
+#[test]
+fn a_condition_delay_runs_beside_the_next_waypoint_and_delays_only_the_do_items() {
+    use MavCmd::*;
+    let mut r = Rig::new();
+    let l = MavFrame::MAV_FRAME_LOCAL_NED;
+    let m = MavFrame::MAV_FRAME_MISSION;
+    let items = vec![
+        wp(0, l, 0, 0, 0.0, 0.0),
+        wp(1, l, 10_000, 0, 0.0, 0.0),
+        cmd(
+            2,
+            MAV_CMD_CONDITION_DELAY,
+            m,
+            [5.0, 0.0, 0.0, 0.0],
+            (0, 0, 0.0),
+        ),
+        cmd(
+            3,
+            MAV_CMD_DO_CHANGE_SPEED,
+            m,
+            [1.0, 0.1, -1.0, 0.0],
+            (0, 0, 0.0),
+        ),
+        wp(4, l, 40_000, 0, 0.0, 0.0),
+    ];
+    assert_eq!(
+        upload(&mut r, &items),
+        Some(MavMissionResult::MAV_MISSION_ACCEPTED)
+    );
+    r.guided_armed();
+    auto(&mut r);
+    let mut here = Vector3::zeros();
+    let (mut a_reached, mut b_started, mut speed_changed) = (None, None, None);
+    let mut seen = Vec::new();
+    let mut xs = Vec::new();
+    for i in 0..1000 {
+        let out = follow(&mut r, &mut here);
+        if reached(&out).contains(&1) {
+            a_reached = Some(i);
+        }
+        if r.v.target().unwrap().position.x > 1.5 && b_started.is_none() {
+            b_started = Some(i);
+        }
+        if texts(&out).contains("Mission speed 0.10") {
+            speed_changed = Some(i);
+            assert!(here.x < 3.0, "still on the way to B: {here}");
+        }
+        seen.extend(reached(&out));
+        xs.push(r.v.target().unwrap().position.x);
+    }
+    let (a, b, v) = (
+        a_reached.unwrap(),
+        b_started.unwrap(),
+        speed_changed.unwrap(),
+    );
+    assert_eq!(b, a, "B starts when A is reached");
+    assert!(
+        (v - a) as f64 * 0.02 >= 5.0 && (v - a) as f64 * 0.02 <= 5.05,
+        "the speed changes 5 s after B started: {} s",
+        (v - a) as f64 * 0.02
+    );
+    assert_eq!(r.v.mission().speed(), Some(f64::from(0.1f32)));
+    // From the speed change on, the setpoint moves 0.1 m/s * 20 ms = 2 mm a sample along the
+    // leg, from where the vehicle was.
+    let after = &xs[v + 1..];
+    assert!(
+        after.windows(2).all(|w| w[1] - w[0] <= 0.002 + 1e-9),
+        "{:?}",
+        &after[..10]
+    );
+    assert_eq!(seen, vec![1, 2, 3], "B is not reached yet");
+    assert_eq!(r.v.mission().current(), 4);
+}
+
+/// When the navigation item is done before the condition, the do items after it are dropped
+/// (AP_Mission::advance_current_nav_cmd stops the running do command).
+#[test]
+fn do_items_still_waiting_on_a_condition_are_dropped_when_the_waypoint_is_reached() {
+    use MavCmd::*;
+    let mut r = Rig::new();
+    let l = MavFrame::MAV_FRAME_LOCAL_NED;
+    let m = MavFrame::MAV_FRAME_MISSION;
+    let items = vec![
+        wp(0, l, 0, 0, 0.0, 0.0),
+        wp(1, l, 10_000, 0, 0.0, 0.0),
+        cmd(
+            2,
+            MAV_CMD_CONDITION_DELAY,
+            m,
+            [5.0, 0.0, 0.0, 0.0],
+            (0, 0, 0.0),
+        ),
+        cmd(
+            3,
+            MAV_CMD_DO_CHANGE_SPEED,
+            m,
+            [1.0, 0.1, -1.0, 0.0],
+            (0, 0, 0.0),
+        ),
+        wp(4, l, 20_000, 0, 0.0, 0.0),
+    ];
+    assert_eq!(
+        upload(&mut r, &items),
+        Some(MavMissionResult::MAV_MISSION_ACCEPTED)
+    );
+    r.guided_armed();
+    auto(&mut r);
+    let mut here = Vector3::zeros();
+    let mut seen = Vec::new();
+    for _ in 0..600 {
+        seen.extend(reached(&follow(&mut r, &mut here)));
+    }
+    assert_eq!(seen, vec![1, 4], "the delay and the speed never ran");
+    assert_eq!(r.v.mission().speed(), None);
+    assert_eq!(r.v.mission().progress(), Progress::Complete);
+    assert_eq!(r.v.mission().side(), Side::Done);
 }
 
 #[test]
