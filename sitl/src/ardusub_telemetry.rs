@@ -11,7 +11,7 @@
 //! ATTITUDE last: it is the state sample the bridge answers.
 
 use mavlink::dialects::common::*;
-use rovbridge_core::ardusub::{GRAVITY, SURFACE_PRESSURE, WATER_DENSITY};
+use rovbridge_core::ardusub::{messages, GRAVITY, SURFACE_PRESSURE, WATER_DENSITY};
 use rovbridge_core::control::StateSample;
 
 /// Nanoseconds of simulated time.
@@ -144,30 +144,9 @@ impl Streams {
     ) -> Option<MavMessage> {
         let time_boot_ms = (now / 1_000_000) as u32;
         let e = &state.eta;
-        let n = &state.nu;
         Some(match s {
-            Stream::Attitude => MavMessage::ATTITUDE(ATTITUDE_DATA {
-                time_boot_ms,
-                roll: e[3] as f32,
-                pitch: e[4] as f32,
-                yaw: e[5] as f32,
-                rollspeed: n[3] as f32,
-                pitchspeed: n[4] as f32,
-                yawspeed: n[5] as f32,
-            }),
-            Stream::LocalPosition if self.dvl => {
-                let v = rovbridge_core::model::rotation(e[3], e[4], e[5])
-                    * nalgebra::Vector3::new(n[0], n[1], n[2]);
-                MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
-                    time_boot_ms,
-                    x: e[0] as f32,
-                    y: e[1] as f32,
-                    z: e[2] as f32,
-                    vx: v.x as f32,
-                    vy: v.y as f32,
-                    vz: v.z as f32,
-                })
-            }
+            Stream::Attitude => messages::attitude(time_boot_ms, state),
+            Stream::LocalPosition if self.dvl => messages::local_position_ned(time_boot_ms, state),
             Stream::LocalPosition => return None,
             Stream::Pressure2 => MavMessage::SCALED_PRESSURE2(SCALED_PRESSURE2_DATA {
                 time_boot_ms,
@@ -210,27 +189,7 @@ pub fn pressure_at(z: f64) -> f64 {
     SURFACE_PRESSURE + WATER_DENSITY * GRAVITY * z.max(0.0)
 }
 
-/// ArduSub's HEARTBEAT (`GCS_MAVLINK_Sub::base_mode`, `vehicle_system_status`).
+/// ArduSub's HEARTBEAT ([`messages::heartbeat`]).
 pub fn heartbeat(status: &Status) -> MavMessage {
-    let mut base = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-        | MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
-        | MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED;
-    if status.armed {
-        base |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
-    }
-    let system_status = if status.failsafe {
-        MavState::MAV_STATE_CRITICAL
-    } else if status.armed {
-        MavState::MAV_STATE_ACTIVE
-    } else {
-        MavState::MAV_STATE_STANDBY
-    };
-    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: status.mode,
-        mavtype: MavType::MAV_TYPE_SUBMARINE,
-        autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
-        base_mode: base,
-        system_status,
-        mavlink_version: 3,
-    })
+    messages::heartbeat(status.mode, status.armed, status.failsafe)
 }

@@ -4,7 +4,7 @@
 use super::mission::Progress;
 use super::target::{hold_at, surface_at};
 use super::{Effect, Vehicle};
-use mavlink::dialects::common::{MavModeFlag, MavResult, MavSeverity};
+use mavlink::dialects::common::{MavResult, MavSeverity};
 
 /// ArduSub flight modes (the numbers QGroundControl and pymavlink's mode mapping expect).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -97,25 +97,6 @@ impl Mode {
             m if m.is_position_controlled() => [true; 4],
             _ => [false; 4],
         }
-    }
-
-    /// HEARTBEAT base_mode bits as ArduSub sets them (`ArduSub/GCS_MAVLink_Sub.cpp`,
-    /// base_mode()): STABILIZE, MANUAL_INPUT and CUSTOM_MODE always, GUIDED in AUTO, GUIDED,
-    /// CIRCLE and POSHOLD (never AUTO_ENABLED), SAFETY_ARMED when armed: 0x51 disarmed.
-    pub fn base_mode(self, armed: bool) -> MavModeFlag {
-        let mut f = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-            | MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED
-            | MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED;
-        if matches!(
-            self,
-            Self::Auto | Self::Guided | Self::Circle | Self::PosHold
-        ) {
-            f |= MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED;
-        }
-        if armed {
-            f |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
-        }
-        f
     }
 }
 
@@ -241,14 +222,5 @@ mod tests {
         }
         assert_eq!(Mode::Guided.custom_mode(), 4);
         assert_eq!(Mode::Manual.custom_mode(), 19);
-    }
-
-    #[test]
-    fn base_mode_is_ardusubs() {
-        assert_eq!(Mode::Manual.base_mode(false).bits(), 0x51);
-        assert_eq!(Mode::Manual.base_mode(true).bits(), 0xD1);
-        assert_eq!(Mode::Guided.base_mode(false).bits(), 0x59);
-        assert_eq!(Mode::Auto.base_mode(true).bits(), 0xD9);
-        assert_eq!(Mode::Surface.base_mode(false).bits(), 0x51);
     }
 }

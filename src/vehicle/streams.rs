@@ -7,6 +7,7 @@
 use super::{ids, Dest, Vehicle};
 use mavlink::dialects::common::*;
 use nalgebra::Vector3;
+use rovbridge_core::ardusub::messages;
 
 /// Water density (kg/m^3) and gravity (m/s^2) for the depth-to-pressure conversion.
 const RHO_G: f64 = 1025.0 * 9.80665;
@@ -129,33 +130,11 @@ impl Vehicle {
                 time_boot_ms: t,
             })),
             ids::ATTITUDE => state
-                .map(|s| {
-                    let (e, n) = (s.eta, s.nu);
-                    MavMessage::ATTITUDE(ATTITUDE_DATA {
-                        time_boot_ms: t,
-                        roll: e[3] as f32,
-                        pitch: e[4] as f32,
-                        yaw: e[5] as f32,
-                        rollspeed: n[3] as f32,
-                        pitchspeed: n[4] as f32,
-                        yawspeed: n[5] as f32,
-                    })
-                })
+                .map(|s| messages::attitude(t, &s))
                 .into_iter()
                 .collect(),
             ids::LOCAL_POSITION_NED => state
-                .map(|s| {
-                    let (e, v) = (s.eta, s.eta_dot());
-                    MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
-                        time_boot_ms: t,
-                        x: e[0] as f32,
-                        y: e[1] as f32,
-                        z: e[2] as f32,
-                        vx: v[0] as f32,
-                        vy: v[1] as f32,
-                        vz: v[2] as f32,
-                    })
-                })
+                .map(|s| messages::local_position_ned(t, &s))
                 .into_iter()
                 .collect(),
             ids::GLOBAL_POSITION_INT => match (state, self.origin) {
@@ -395,21 +374,7 @@ impl Vehicle {
     }
 
     pub(super) fn heartbeat(&self) -> MavMessage {
-        let status = if self.in_failsafe() {
-            MavState::MAV_STATE_CRITICAL
-        } else if self.armed {
-            MavState::MAV_STATE_ACTIVE
-        } else {
-            MavState::MAV_STATE_STANDBY
-        };
-        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-            custom_mode: self.mode.custom_mode(),
-            mavtype: MavType::MAV_TYPE_SUBMARINE,
-            autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
-            base_mode: self.mode.base_mode(self.armed),
-            system_status: status,
-            mavlink_version: 3,
-        })
+        messages::heartbeat(self.mode.custom_mode(), self.armed, self.in_failsafe())
     }
 }
 

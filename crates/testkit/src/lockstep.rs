@@ -4,7 +4,8 @@
 //! bridge's clock is the simulated one, so runs are exact and repeatable. What the vehicle
 //! delivers at one instant is handed over together and answered by one control step.
 //!
-//! [`Loop`] dereferences to the harness (`l.sim`, `l.bridge`) and keeps what each side logged.
+//! [`Loop`] dereferences to the harness (`l.sim`, `l.bridge`) and keeps what each side logged;
+//! [`crate::ardusub_loop::ArduSubLoop`] is one with the ArduSub adapter between them.
 
 use mavlink::dialects::common::MavMessage;
 use rov_sitl::sim::{LogEvent, VehicleSim};
@@ -19,7 +20,7 @@ pub struct Loop {
     pub log: Vec<LogEvent>,
     /// (sample stamp µs, bridge's measured delay ms) after each sample.
     pub measured: Vec<(u64, f64)>,
-    /// STATUSTEXTs the bridge sent to the ground station.
+    /// STATUSTEXTs the bridge sent to the ground station, and what a plant adapter said.
     pub texts: Vec<String>,
     /// NAMED_VALUE_FLOATs the bridge sent to the ground station: (name, value).
     pub named: Vec<(String, f32)>,
@@ -44,8 +45,13 @@ impl Loop {
         let gate = CertificateGate::for_params(params, &super::default_params());
         let sim = VehicleSim::new(params).expect("sim");
         let bridge = Vehicle::new(params.clone(), Box::new(gate)).expect("vehicle");
+        Self::with_harness(Lockstep::new(sim, bridge, None).expect("lockstep"))
+    }
+
+    /// A loop on a harness built elsewhere (with a plant adapter, say).
+    pub fn with_harness(inner: Lockstep) -> Self {
         Self {
-            inner: Lockstep::new(sim, bridge, None).expect("lockstep"),
+            inner,
             log: Vec::new(),
             measured: Vec::new(),
             texts: Vec::new(),
@@ -79,8 +85,9 @@ impl Loop {
         self.log.extend(self.inner.sim.drain_log());
     }
 
-    /// Keeps the STATUSTEXTs and NAMED_VALUE_FLOATs the bridge said.
+    /// Keeps the STATUSTEXTs and NAMED_VALUE_FLOATs the bridge said, and the adapter's texts.
     fn collect(&mut self) {
+        self.texts.extend(self.inner.take_plant_texts());
         for m in self.inner.take_gcs() {
             match &m {
                 MavMessage::STATUSTEXT(s) => self.texts.push(super::text_of(&s.text[..])),
@@ -92,9 +99,14 @@ impl Loop {
         }
     }
 
-    /// Arms and enters GUIDED, after enough samples for the delay to be measured.
+    /// Arms and enters GUIDED, after enough samples for the delay to be measured (1 s).
     pub fn arm_guided(&mut self) {
-        let t = self.now() + 1.0;
+        self.arm_guided_after(1.0);
+    }
+
+    /// Arms and enters GUIDED after `secs` of samples.
+    pub fn arm_guided_after(&mut self, secs: f64) {
+        let t = self.now() + secs;
         self.run_until(t, |_| false);
         self.inner.bridge.set_mode_number(4).expect("GUIDED");
         self.inner.bridge.set_armed(true).expect("arm");

@@ -252,16 +252,12 @@ fn follow(r: &mut Rig, here: &mut Vector3<f64>) -> Vec<MavMessage> {
     r.state([here.x, here.y, here.z])
 }
 
-/// A plan WAYPOINT A, CONDITION_DELAY 5 s, DO_CHANGE_SPEED, WAYPOINT B, as AP_Mission runs it:
-/// when A is reached, B starts at once with the delay beside it, and the speed changes 5 s
-/// later, on the way to B. Before, the condition blocked like a NAV_DELAY: the vehicle waited
-/// 5 s at A, and B started only after the speed change.
-#[test]
-fn a_condition_delay_runs_beside_the_next_waypoint_and_delays_only_the_do_items() {
+/// In AUTO on the plan WAYPOINT A (x 1 m), CONDITION_DELAY 5 s, DO_CHANGE_SPEED 0.1 m/s,
+/// WAYPOINT B (x `b_x` m), the vehicle at the origin.
+fn auto_on_a_delay_plan(b_x: f64) -> Rig {
     use MavCmd::*;
     let mut r = Rig::new();
-    let l = MavFrame::MAV_FRAME_LOCAL_NED;
-    let m = MavFrame::MAV_FRAME_MISSION;
+    let (l, m) = (MavFrame::MAV_FRAME_LOCAL_NED, MavFrame::MAV_FRAME_MISSION);
     let items = vec![
         wp(0, l, 0, 0, 0.0, 0.0),
         wp(1, l, 10_000, 0, 0.0, 0.0),
@@ -279,7 +275,7 @@ fn a_condition_delay_runs_beside_the_next_waypoint_and_delays_only_the_do_items(
             [1.0, 0.1, -1.0, 0.0],
             (0, 0, 0.0),
         ),
-        wp(4, l, 40_000, 0, 0.0, 0.0),
+        wp(4, l, (b_x * 1e4) as i32, 0, 0.0, 0.0),
     ];
     assert_eq!(
         upload(&mut r, &items),
@@ -287,6 +283,16 @@ fn a_condition_delay_runs_beside_the_next_waypoint_and_delays_only_the_do_items(
     );
     r.guided_armed();
     auto(&mut r);
+    r
+}
+
+/// A plan WAYPOINT A, CONDITION_DELAY 5 s, DO_CHANGE_SPEED, WAYPOINT B, as AP_Mission runs it:
+/// when A is reached, B starts at once with the delay beside it, and the speed changes 5 s
+/// later, on the way to B. Before, the condition blocked like a NAV_DELAY: the vehicle waited
+/// 5 s at A, and B started only after the speed change.
+#[test]
+fn a_condition_delay_runs_beside_the_next_waypoint_and_delays_only_the_do_items() {
+    let mut r = auto_on_a_delay_plan(4.0);
     let mut here = Vector3::zeros();
     let (mut a_reached, mut b_started, mut speed_changed) = (None, None, None);
     let mut seen = Vec::new();
@@ -334,35 +340,7 @@ fn a_condition_delay_runs_beside_the_next_waypoint_and_delays_only_the_do_items(
 /// (AP_Mission::advance_current_nav_cmd stops the running do command).
 #[test]
 fn do_items_still_waiting_on_a_condition_are_dropped_when_the_waypoint_is_reached() {
-    use MavCmd::*;
-    let mut r = Rig::new();
-    let l = MavFrame::MAV_FRAME_LOCAL_NED;
-    let m = MavFrame::MAV_FRAME_MISSION;
-    let items = vec![
-        wp(0, l, 0, 0, 0.0, 0.0),
-        wp(1, l, 10_000, 0, 0.0, 0.0),
-        cmd(
-            2,
-            MAV_CMD_CONDITION_DELAY,
-            m,
-            [5.0, 0.0, 0.0, 0.0],
-            (0, 0, 0.0),
-        ),
-        cmd(
-            3,
-            MAV_CMD_DO_CHANGE_SPEED,
-            m,
-            [1.0, 0.1, -1.0, 0.0],
-            (0, 0, 0.0),
-        ),
-        wp(4, l, 20_000, 0, 0.0, 0.0),
-    ];
-    assert_eq!(
-        upload(&mut r, &items),
-        Some(MavMissionResult::MAV_MISSION_ACCEPTED)
-    );
-    r.guided_armed();
-    auto(&mut r);
+    let mut r = auto_on_a_delay_plan(2.0);
     let mut here = Vector3::zeros();
     let mut seen = Vec::new();
     for _ in 0..600 {

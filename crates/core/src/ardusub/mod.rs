@@ -4,7 +4,8 @@
 //!   (`ArduSub/joystick.cpp`, `ArduSub/mode_manual.cpp`);
 //! - [`motors`]: AP_Motors6DOF's vectored (BlueROV2) frame (`libraries/AP_Motors/AP_Motors6DOF.cpp`);
 //! - [`t200`]: the T200's thrust against pulse width (Blue Robotics' performance data);
-//! - [`chain`]: pilot input -> thrust per motor -> body force, and the inverse.
+//! - [`chain`]: pilot input -> thrust per motor -> body force, and the inverse;
+//! - [`messages`]: the HEARTBEAT, ATTITUDE and LOCAL_POSITION_NED both ends send as ArduSub.
 //!
 //! Both the bridge's ArduSub adapter and rov-sitl's ArduSub emulation use these, so the
 //! emulation checks the adapter against ArduSub's own arithmetic, not against itself: the
@@ -12,6 +13,7 @@
 
 pub mod chain;
 pub mod joystick;
+pub mod messages;
 pub mod motors;
 pub mod t200;
 
