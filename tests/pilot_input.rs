@@ -65,6 +65,13 @@ async fn pilot_input_timeout_warns_or_disarms() {
     fly("timeout").await;
 }
 
+/// Before MANUAL_CONTROL counted as a heartbeat, a joystick-only station was disarmed by the
+/// GCS failsafe FS_GCS_TIMEOUT after its last HEARTBEAT.
+#[tokio::test]
+async fn manual_control_alone_keeps_the_gcs_failsafe_quiet() {
+    fly("joystick_heartbeat").await;
+}
+
 #[tokio::test]
 async fn ardusub_pilot_parameters_are_listed_read_and_set() {
     fly("params").await;

@@ -15,6 +15,10 @@ neutral), and checks one scenario:
   timeout    the pilot-input failsafe: MANUAL_CONTROL stops, "Lost manual control" is said and
              the vehicle disarms (FS_PILOT_INPUT 2) within FS_PILOT_TIMEOUT plus a margin;
              FS_PILOT_INPUT 1 only warns.
+  joystick_heartbeat
+             MANUAL_CONTROL alone (no GCS heartbeat) for longer than FS_GCS_TIMEOUT: it counts
+             as the station's heartbeat (ArduSub's sysid_mygcs_seen), so no GCS failsafe and
+             the vehicle stays armed.
   params     ArduSub's joystick and pilot parameters listed with their types, read and set,
              out-of-range values refused.
 
@@ -42,6 +46,7 @@ class Pilot:
         self.last_mc = 0.0
         self.sticks = NEUTRAL
         self.sending = True
+        self.heartbeats = True
         self.texts = []
         self.partial = {}
         self.local = None
@@ -50,7 +55,7 @@ class Pilot:
 
     def pump(self):
         now = time.time()
-        if now - self.last_hb >= 1.0:
+        if self.heartbeats and now - self.last_hb >= 1.0:
             self.m.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             self.last_hb = now
         if self.sending and now - self.last_mc >= 0.05:
@@ -299,6 +304,19 @@ def scenario_timeout(p):
     check(time.time() - t0 < 4.0, f"disarmed {time.time() - t0:.1f} s after the input stopped")
 
 
+def scenario_joystick_heartbeat(p):
+    timeout = p.set_param("FS_GCS_TIMEOUT", 5.0, M.MAV_PARAM_TYPE_REAL32).param_value
+    p.mode("MANUAL")
+    p.arm()
+    p.run(1)
+    p.heartbeats = False
+    p.run(timeout + 3)
+    check(not any("GCS" in t for t in p.texts), f"no GCS failsafe: {p.texts}")
+    p.recv(["HEARTBEAT"], 3)
+    check(p.hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED, "still armed")
+    check(p.hb.system_status != M.MAV_STATE_CRITICAL, "no failsafe active")
+
+
 def scenario_params(p):
     p.m.mav.param_request_list_send(1, 1)
     seen, count = {}, None
@@ -329,7 +347,8 @@ def scenario_params(p):
 
 SCENARIOS = {"manual": scenario_manual, "stabilize": scenario_stabilize,
              "althold": scenario_althold, "poshold": scenario_poshold,
-             "timeout": scenario_timeout, "params": scenario_params}
+             "timeout": scenario_timeout, "params": scenario_params,
+             "joystick_heartbeat": scenario_joystick_heartbeat}
 
 
 def main():
