@@ -68,7 +68,7 @@ fn main() {
             over_goal.push((i as u64, input));
         }
         slowest.push(rig.slowest.as_nanos() as u64);
-        if (i as u64 + 1 - from) % 100_000 == 0 {
+        if (i as u64 + 1 - from).is_multiple_of(100_000) {
             eprintln!("  {} inputs, {:.0} s", i + 1, start.elapsed().as_secs_f64());
         }
     }
