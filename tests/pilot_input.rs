@@ -1,7 +1,8 @@
 //! Joystick piloting with real pymavlink MANUAL_CONTROL (tests/python/pilot_input.py) against
 //! `rovbridge sim` and the real rov-sitl: MANUAL, STABILIZE, ALT_HOLD (depth within 0.1 m while
 //! the sticks push x and yaw), POSHOLD, the pilot-input failsafe (FS_PILOT_INPUT,
-//! FS_PILOT_TIMEOUT) and ArduSub's joystick parameters read and set through pymavlink.
+//! FS_PILOT_TIMEOUT), ArduSub's joystick parameters read and set through pymavlink, and the
+//! joystick buttons (BTNn_FUNCTION: arm, depth hold, gain, a remapped arm_toggle).
 //!
 //! The flights run in real time, not in lockstep: a pilot's sticks and the pilot-input timeout
 //! live on the wall clock (in lockstep the vehicle's clock runs hundreds of times faster than
@@ -68,4 +69,10 @@ async fn pilot_input_timeout_warns_or_disarms() {
 #[tokio::test]
 async fn ardusub_pilot_parameters_are_listed_read_and_set() {
     fly("params").await;
+}
+
+/// Issue 14 item 7: MANUAL_CONTROL's buttons were ignored and no BTNn_FUNCTION was listed.
+#[tokio::test]
+async fn joystick_buttons_arm_switch_to_depth_hold_and_follow_btn_function() {
+    fly("buttons").await;
 }

@@ -2,7 +2,7 @@
 //! and the type of its TOML field, and which MAVLink type announces it. One impl per field
 //! type, so the table needs only the field's path.
 
-use crate::params::{FailsafeAction, Params, ParamsError, PilotInputAction};
+use crate::params::{ButtonFunction, FailsafeAction, Params, ParamsError, PilotInputAction};
 use mavlink::dialects::common::MavParamType;
 
 /// A field type the registry can bind a parameter to.
@@ -67,6 +67,26 @@ impl Field for PilotInputAction {
         let bad = || ParamsError::invalid(field, format!("must be 0..2, got {v}"));
         let code = integer(field, v, 0, u8::MAX).map_err(|_| bad())?;
         *self = PilotInputAction::from_code(code).ok_or_else(bad)?;
+        Ok(())
+    }
+}
+
+/// A joystick button function by ArduSub's number (BTNn_FUNCTION / BTNn_SFUNCTION are AP_Int8;
+/// the numbers ArduSub does not define are refused, as QGC's enum of them offers none).
+impl Field for ButtonFunction {
+    const KIND: MavParamType = MavParamType::MAV_PARAM_TYPE_INT8;
+    fn read(&self) -> f64 {
+        f64::from(self.code())
+    }
+    fn write(&mut self, v: f64, field: &str) -> Result<(), ParamsError> {
+        let bad = || {
+            ParamsError::invalid(
+                field,
+                format!("{v} is not an ArduSub button function (AP_JSButton.h)"),
+            )
+        };
+        let code = integer(field, v, 0, u8::MAX).map_err(|_| bad())?;
+        *self = ButtonFunction::from_code(code).ok_or_else(bad)?;
         Ok(())
     }
 }

@@ -196,6 +196,38 @@ registry! {
         "Pilot input failsafe: 0 disabled, 1 warn only, 2 disarm";
     "FS_PILOT_TIMEOUT", false, pilot.input_timeout,
         "No MANUAL_CONTROL this long (s) before the pilot input failsafe, 0.1..3";
+    "BTN0_FUNCTION", false, buttons.function[0], "Joystick button 0 function (ArduSub numbers)";
+    "BTN0_SFUNCTION", false, buttons.sfunction[0], "Joystick button 0 function with shift held";
+    "BTN1_FUNCTION", false, buttons.function[1], "Joystick button 1 function (ArduSub numbers)";
+    "BTN1_SFUNCTION", false, buttons.sfunction[1], "Joystick button 1 function with shift held";
+    "BTN2_FUNCTION", false, buttons.function[2], "Joystick button 2 function (ArduSub numbers)";
+    "BTN2_SFUNCTION", false, buttons.sfunction[2], "Joystick button 2 function with shift held";
+    "BTN3_FUNCTION", false, buttons.function[3], "Joystick button 3 function (ArduSub numbers)";
+    "BTN3_SFUNCTION", false, buttons.sfunction[3], "Joystick button 3 function with shift held";
+    "BTN4_FUNCTION", false, buttons.function[4], "Joystick button 4 function (ArduSub numbers)";
+    "BTN4_SFUNCTION", false, buttons.sfunction[4], "Joystick button 4 function with shift held";
+    "BTN5_FUNCTION", false, buttons.function[5], "Joystick button 5 function (ArduSub numbers)";
+    "BTN5_SFUNCTION", false, buttons.sfunction[5], "Joystick button 5 function with shift held";
+    "BTN6_FUNCTION", false, buttons.function[6], "Joystick button 6 function (ArduSub numbers)";
+    "BTN6_SFUNCTION", false, buttons.sfunction[6], "Joystick button 6 function with shift held";
+    "BTN7_FUNCTION", false, buttons.function[7], "Joystick button 7 function (ArduSub numbers)";
+    "BTN7_SFUNCTION", false, buttons.sfunction[7], "Joystick button 7 function with shift held";
+    "BTN8_FUNCTION", false, buttons.function[8], "Joystick button 8 function (ArduSub numbers)";
+    "BTN8_SFUNCTION", false, buttons.sfunction[8], "Joystick button 8 function with shift held";
+    "BTN9_FUNCTION", false, buttons.function[9], "Joystick button 9 function (ArduSub numbers)";
+    "BTN9_SFUNCTION", false, buttons.sfunction[9], "Joystick button 9 function with shift held";
+    "BTN10_FUNCTION", false, buttons.function[10], "Joystick button 10 function (ArduSub numbers)";
+    "BTN10_SFUNCTION", false, buttons.sfunction[10], "Joystick button 10 function with shift held";
+    "BTN11_FUNCTION", false, buttons.function[11], "Joystick button 11 function (ArduSub numbers)";
+    "BTN11_SFUNCTION", false, buttons.sfunction[11], "Joystick button 11 function with shift held";
+    "BTN12_FUNCTION", false, buttons.function[12], "Joystick button 12 function (ArduSub numbers)";
+    "BTN12_SFUNCTION", false, buttons.sfunction[12], "Joystick button 12 function with shift held";
+    "BTN13_FUNCTION", false, buttons.function[13], "Joystick button 13 function (ArduSub numbers)";
+    "BTN13_SFUNCTION", false, buttons.sfunction[13], "Joystick button 13 function with shift held";
+    "BTN14_FUNCTION", false, buttons.function[14], "Joystick button 14 function (ArduSub numbers)";
+    "BTN14_SFUNCTION", false, buttons.sfunction[14], "Joystick button 14 function with shift held";
+    "BTN15_FUNCTION", false, buttons.function[15], "Joystick button 15 function (ArduSub numbers)";
+    "BTN15_SFUNCTION", false, buttons.sfunction[15], "Joystick button 15 function with shift held";
 }
 
 /// Every parameter, in index order.

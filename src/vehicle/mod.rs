@@ -14,7 +14,8 @@
 //! Each responsibility has its own file: `plant` (state samples and control steps), `mode`
 //! (modes and arming), `target`, `accept`, `decision` (the typed verdicts), `failsafe` (a pure
 //! state machine whose events the vehicle applies), `allow_list`, `mission`, `commands`,
-//! `parameters`, `pilot` (MANUAL_CONTROL and the pilot's modes), `ftp`, `streams`, `status`
+//! `parameters`, `pilot` (MANUAL_CONTROL and the pilot's modes), `buttons` (its joystick
+//! buttons), `ftp`, `streams`, `status`
 //! (health, battery, the origin) and `quiet` (refusals
 //! at most once a second per reason, the log's share of texts).
 //!
@@ -30,6 +31,7 @@
 
 mod accept;
 mod allow_list;
+mod buttons;
 mod commands;
 mod decision;
 mod failsafe;
@@ -209,6 +211,8 @@ pub struct Vehicle {
     horizontal_observed: bool,
     /// Pilot input (MANUAL_CONTROL) and what the pilot's modes keep of it.
     pilot: pilot::Pilot,
+    /// Joystick buttons (MANUAL_CONTROL `buttons`) and the gain they set.
+    buttons: buttons::Buttons,
 }
 
 impl Vehicle {
@@ -260,6 +264,7 @@ impl Vehicle {
             allow_list: GcsAllowList::new(params.security.allowed_gcs()),
             horizontal_observed: true,
             pilot: pilot::Pilot::default(),
+            buttons: buttons::Buttons::default(),
             params,
         };
         if !v.params.security.enforce && !v.params.security.allow_gcs.is_empty() {

@@ -101,11 +101,17 @@ fn secs(now: Duration, then: Duration) -> f64 {
     now.saturating_sub(then).as_secs_f64()
 }
 
-/// ArduSub's normalised axis inputs for `input` at the boot gain (`Sub::init_joystick`) with
-/// JS_THR_GAIN; yaw scaled by ACRO_YAW_P / 4.5 as MANUAL does.
+/// [`axis_inputs_at`] the boot gain (`Sub::init_joystick`).
+#[cfg(test)]
 pub fn axis_inputs(input: &PilotInput, p: &PilotParams) -> AxisInputs {
+    axis_inputs_at(input, p, p.boot_gain())
+}
+
+/// ArduSub's normalised axis inputs for `input` at joystick gain `gain` (the boot gain, or the
+/// one the gain buttons set) with JS_THR_GAIN; yaw scaled by ACRO_YAW_P / 4.5 as MANUAL does.
+pub fn axis_inputs_at(input: &PilotInput, p: &PilotParams, gain: f64) -> AxisInputs {
     let gains = JoystickGains {
-        gain: p.boot_gain(),
+        gain,
         throttle_gain: p.throttle_gain,
     };
     AxisInputs::manual(&RcOverride::from_pilot(input, &gains))
@@ -191,6 +197,7 @@ impl Vehicle {
         });
         self.pilot.heard_at = Some(self.now);
         self.pilot.lost = false;
+        self.handle_buttons(m.buttons);
         if self.armed {
             self.steer(dt);
         }
@@ -199,7 +206,8 @@ impl Vehicle {
     /// The sticks as axis inputs now (neutral without fresh input).
     fn pilot_axes(&self) -> AxisInputs {
         let p = &self.params.pilot;
-        axis_inputs(&self.pilot.sticks(self.now, p.input_timeout), p)
+        let sticks = self.pilot.sticks(self.now, p.input_timeout);
+        axis_inputs_at(&sticks, p, self.joystick_gain())
     }
 
     /// Half the certified speed bound on axis `i` (x, y, z, yaw), or no limit without one.

@@ -17,6 +17,11 @@ neutral), and checks one scenario:
              FS_PILOT_INPUT 1 only warns.
   params     ArduSub's joystick and pilot parameters listed with their types, read and set,
              out-of-range values refused.
+  buttons    MANUAL_CONTROL's buttons with ArduSub's default BTNn_FUNCTION: button 6 arms,
+             button 2 switches to ALT_HOLD (depth hold), button 11 raises the gain; a PARAM_SET
+             of BTN0_FUNCTION to arm_toggle makes button 0 disarm, once however long it is held
+             (edge-triggered), and arm on the next press; a number ArduSub has no function for
+             is refused.
 
 Exit status 0 and a last line `PASS <scenario>` when every check holds.
 """
@@ -41,6 +46,7 @@ class Pilot:
         self.last_hb = 0.0
         self.last_mc = 0.0
         self.sticks = NEUTRAL
+        self.buttons = 0
         self.sending = True
         self.texts = []
         self.partial = {}
@@ -55,7 +61,7 @@ class Pilot:
             self.last_hb = now
         if self.sending and now - self.last_mc >= 0.05:
             x, y, z, r = self.sticks
-            self.m.mav.manual_control_send(1, x, y, z, r, 0)
+            self.m.mav.manual_control_send(1, x, y, z, r, self.buttons)
             self.last_mc = now
 
     def recv(self, types, timeout, cond=lambda m: True, what=None):
@@ -327,7 +333,63 @@ def scenario_params(p):
         check(abs(v.param_value - bad) > 1e-6, f"{name} = {bad} refused (old value echoed)")
 
 
-SCENARIOS = {"manual": scenario_manual, "stabilize": scenario_stabilize,
+def armed(h):
+    return bool(h.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+
+
+def press(p, button, until, what, timeout=30):
+    """Presses `button` (0.3 s), releases it (0.3 s), and again until a HEARTBEAT satisfies
+    `until` (arming can be refused for a moment on a loaded machine)."""
+    deadline = time.time() + timeout
+    while True:
+        p.buttons = 1 << button
+        p.run(0.3)
+        p.buttons = 0
+        p.run(0.3)
+        try:
+            return p.recv(["HEARTBEAT"], 1.5, until, what)
+        except Fail:
+            if time.time() > deadline:
+                raise
+
+
+def scenario_buttons(p):
+    p.mode("MANUAL")
+    h = p.recv(["HEARTBEAT"], 5)
+    check(not armed(h), "disarmed at the start")
+    press(p, 6, armed, "armed HEARTBEAT")
+    check(True, "button 6 (BTN6_FUNCTION 3, arm) arms")
+    press(p, 2, lambda h: h.custom_mode == p.m.mode_mapping()["ALT_HOLD"], "ALT_HOLD HEARTBEAT")
+    check(True, "button 2 (BTN2_FUNCTION 7, mode_depth_hold) switches to ALT_HOLD")
+    p.text("Mode ALT_HOLD", 5)
+
+    v = p.set_param("BTN0_FUNCTION", 2, M.MAV_PARAM_TYPE_INT8)
+    check(v.param_value == 2 and v.param_type == M.MAV_PARAM_TYPE_INT8,
+          "BTN0_FUNCTION set to 2 (arm_toggle), INT8")
+    p.texts.clear()
+    p.buttons = 1
+    p.run(2.5)  # held for 50 MANUAL_CONTROL: one toggle only
+    h = p.recv(["HEARTBEAT"], 2)
+    check(not armed(h), "holding button 0 (arm_toggle) disarmed")
+    toggles = [t for t in p.texts if t in ("Armed", "Disarmed")]
+    check(toggles == ["Disarmed"], f"acted once while held: {toggles}")
+    p.buttons = 0
+    p.run(0.5)
+    press(p, 0, armed, "armed again")
+    check(True, "pressing button 0 again arms (arm_toggle)")
+
+    v = p.set_param("BTN1_FUNCTION", 14, M.MAV_PARAM_TYPE_INT8)
+    check(v.param_value == 5, "BTN1_FUNCTION 14 (no ArduSub function) refused, 5 echoed")
+
+    p.texts.clear()
+    p.buttons = 1 << 11
+    p.run(0.5)
+    p.buttons = 0
+    p.text("#Gain is 75%", 5)
+    check(True, "button 11 (gain_inc) steps the gain from 50 % to 75 %")
+
+
+SCENARIOS = {"buttons": scenario_buttons, "manual": scenario_manual, "stabilize": scenario_stabilize,
              "althold": scenario_althold, "poshold": scenario_poshold,
              "timeout": scenario_timeout, "params": scenario_params}
 

@@ -3,6 +3,7 @@
 //! missions, FTP and streams (one file each). A deterministic gate stands in for the
 //! certificate (it accepts targets within 5 m).
 
+mod buttons;
 mod commands;
 mod ftp;
 mod mission;

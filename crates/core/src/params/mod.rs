@@ -3,9 +3,10 @@
 //! One file describes a vehicle and how it is flown: the Fossen model (`[vehicle]`), the thrusters
 //! (`[[thrusters]]`), the PD law (`[control]`), the delay bounds of Assumption 1 (`[delay]`), the
 //! certificate settings, the SITL and its link model, failsafes, streams and the ground-station
-//! allow-list (`[security]`), the optional default origin (`[origin]`) and ground-station links (`[endpoints]`). Every section denies unknown fields, and [`Params::validate`]
+//! allow-list (`[security]`), pilot input (`[pilot]`) and joystick buttons (`[buttons]`), the optional default origin (`[origin]`) and ground-station links (`[endpoints]`). Every section denies unknown fields, and [`Params::validate`]
 //! names the field that is wrong.
 
+mod buttons;
 mod certificate;
 mod control;
 mod delay_spec;
@@ -18,6 +19,7 @@ mod sections;
 mod vehicle;
 
 pub use crate::axis::AXIS_NAMES;
+pub use buttons::{ButtonFunction, ButtonParams, BUTTON_COUNT};
 pub use certificate::{CertificateParams, CoupledMode, Formulation, PlantOverride};
 pub use control::{AttitudeParams, ControlParams, DelayBounds};
 pub use endpoints::EndpointParams;
@@ -69,6 +71,10 @@ pub struct Params {
     /// what an ArduSub vehicle does out of the box.
     #[serde(default)]
     pub pilot: PilotParams,
+    /// Joystick buttons (MANUAL_CONTROL `buttons`): ArduSub's BTNn_FUNCTION / BTNn_SFUNCTION.
+    /// Optional: a file without it gets ArduSub's default button map.
+    #[serde(default)]
+    pub buttons: ButtonParams,
     /// The default origin of the global frame (optional, unlike every other section: a real
     /// vehicle's navigation may provide it, and without one there is simply no global
     /// position, which is never unsafe).
@@ -128,6 +134,7 @@ impl Params {
         self.streams.validate()?;
         self.security.validate()?;
         self.pilot.validate()?;
+        self.buttons.validate()?;
         if let Some(o) = &self.origin {
             o.validate()?;
         }
