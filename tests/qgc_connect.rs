@@ -1,6 +1,7 @@
 //! QGroundControl's connect-and-fly sequence (issue 14), replayed from its sources by
 //! tests/python/qgc_connect.py with pymavlink against `rovbridge sim` (in real time): parameters
-//! loaded, the mission downloaded (fence and rally as its capability checks decide), the map
+//! loaded (with every ArduSub parameter of QGC's Sub setup and joystick pages that the bridge
+//! provides, docs/qgc-parameters.md, and none of those it leaves absent), the mission downloaded (fence and rally as its capability checks decide), the map
 //! position and depth before any origin is sent, Go to location (DO_REPOSITION as
 //! APMFirmwarePlugin sends it) and Change Depth, and a plan with DO_CHANGE_SPEED uploaded,
 //! flown in AUTO at that speed and downloaded back. Also GUIDED velocity and yaw-rate targets

@@ -74,8 +74,9 @@ def initial_connect(g):
                     g.m.mav.param_request_read_send(1, 1, b"", i)
             continue
         count = v.param_count
-        seen[v.param_index] = v.param_id
+        seen[v.param_index] = v
     check(count and len(seen) == count, f"parameters loaded: {len(seen)} of {count}")
+    check_sub_setup_params({v.param_id: v for v in seen.values()})
 
     # APMFirmwarePlugin::initializeStreamRates.
     for stream, hz in [(M.MAV_DATA_STREAM_RAW_SENSORS, 2), (M.MAV_DATA_STREAM_EXTENDED_STATUS, 2),
@@ -93,6 +94,34 @@ def initial_connect(g):
         else:
             print(f"mission type {t}: not supported (capability bit clear), skipped as QGC does")
     return items
+
+
+# The ArduSub parameters QGC's Sub setup pages and Sub joystick page read that the bridge
+# provides (docs/qgc-parameters.md), with ArduSub's MAVLink types: the Safety page
+# (APMFlightSafetyComponentSub.qml) and the joystick buttons (JoystickConfigButtons.qml).
+QGC_SUB_PROVIDED = {"FS_GCS_ENABLE": M.MAV_PARAM_TYPE_INT8,
+                    "FS_PILOT_INPUT": M.MAV_PARAM_TYPE_INT8,
+                    "FS_PILOT_TIMEOUT": M.MAV_PARAM_TYPE_REAL32}
+for _n in range(16):
+    QGC_SUB_PROVIDED[f"BTN{_n}_FUNCTION"] = M.MAV_PARAM_TYPE_INT8
+    QGC_SUB_PROVIDED[f"BTN{_n}_SFUNCTION"] = M.MAV_PARAM_TYPE_INT8
+# Read by those pages and left absent (no such concept in the bridge), not faked.
+QGC_SUB_ABSENT = ["FRAME_CONFIG", "MOT_1_DIRECTION", "SERVO9_FUNCTION", "JS_LIGHTS_STEPS",
+                  "FS_LEAK_ENABLE", "LEAK1_PIN", "FS_PRESS_ENABLE", "FS_TEMP_ENABLE",
+                  "FS_EKF_ACTION", "BATT_FS_LOW_ACT", "BATT_MONITOR", "ARMING_CHECK",
+                  "ATC_RAT_YAW_P", "PSC_POSZ_P", "WPNAV_SPEED", "MNT1_TYPE"]
+
+
+def check_sub_setup_params(names):
+    missing = [n for n in QGC_SUB_PROVIDED if n not in names]
+    check(not missing, f"QGC's Sub setup and joystick parameters the bridge provides are all "
+          f"downloaded ({len(QGC_SUB_PROVIDED)}; missing: {missing})")
+    wrong = [n for n, t in QGC_SUB_PROVIDED.items() if names[n].param_type != t]
+    check(not wrong, f"with ArduSub's types (wrong: {wrong})")
+    check(names["BTN6_FUNCTION"].param_value == 3 and names["BTN2_FUNCTION"].param_value == 7,
+          "ArduSub's default buttons: BTN6 arm (3), BTN2 depth hold (7)")
+    faked = [n for n in QGC_SUB_ABSENT if n in names]
+    check(not faked, f"the ones with no concept here are absent (present: {faked})")
 
 
 def download(g, mission_type):
