@@ -219,6 +219,31 @@ mod tests {
     }
 
     #[test]
+    fn a_button_function_is_saved_into_its_element_or_a_new_section() {
+        let text = bluerov2_text();
+        let p = bluerov2();
+        let q = with_value(&p, "BTN6_FUNCTION", 2.0).unwrap();
+        let (new, changed) = save_into_toml(&text, &q).unwrap();
+        assert_eq!(changed, vec!["BTN6_FUNCTION"]);
+        assert!(
+            new.contains("function = [0, 5, 7, 6, 4, 1, 2, 21,"),
+            "{new}"
+        );
+        assert_eq!(Params::from_toml_str(&new).unwrap(), q);
+        // A file without [buttons] has ArduSub's defaults; saving a change adds the section.
+        let (start, end) = (
+            text.find("[buttons]").unwrap(),
+            text.find("[streams]").unwrap(),
+        );
+        let without = format!("{}{}", &text[..start], &text[end..]);
+        assert_eq!(Params::from_toml_str(&without).unwrap(), p);
+        let (new, changed) = save_into_toml(&without, &q).unwrap();
+        assert_eq!(changed, vec!["BTN6_FUNCTION"]);
+        assert!(new.contains("[buttons]"), "{new}");
+        assert_eq!(Params::from_toml_str(&new).unwrap(), q);
+    }
+
+    #[test]
     fn a_file_without_a_section_does_not_load_and_saving_adds_it() {
         let text = bluerov2_text();
         let mut full = Params::from_toml_str(&text).unwrap();

@@ -101,7 +101,7 @@ fn secs(now: Duration, then: Duration) -> f64 {
     now.saturating_sub(then).as_secs_f64()
 }
 
-/// [`axis_inputs_at`] the boot gain (`Sub::init_joystick`).
+/// [`axis_inputs_at`] at the boot gain (`Sub::init_joystick`).
 #[cfg(test)]
 pub fn axis_inputs(input: &PilotInput, p: &PilotParams) -> AxisInputs {
     axis_inputs_at(input, p, p.boot_gain())
