@@ -15,7 +15,8 @@
 //!   mode_acro, mode_circle: the mode switch a SET_MODE makes ([`Vehicle::set_mode_number`],
 //!   which refuses ACRO and CIRCLE, not flown here, and says why);
 //! - gain_inc, gain_dec, gain_toggle: the joystick gain, stepped as ArduSub steps it between
-//!   JS_GAIN_MIN and JS_GAIN_MAX in JS_GAIN_STEPS, said as "#Gain is NN%";
+//!   JS_GAIN_MIN and JS_GAIN_MAX in JS_GAIN_STEPS, said as "#Gain is NN%" (and streamed as
+//!   NAMED_VALUE_FLOAT PilotGain, as ArduSub's send_info does);
 //! - shift: selects the BTNn_SFUNCTION of the other buttons.
 //!
 //! Every other function does nothing, as in an ArduSub with no output assigned to it: the bridge

@@ -297,6 +297,9 @@ impl Vehicle {
                 if let Some(u) = self.cert_use {
                     figures.push(("CERT_USE", u as f32));
                 }
+                // ArduSub's joystick gain, which QGC's Sub instruments show
+                // (`ArduSub/GCS_MAVLink_Sub.cpp` send_info, ArduSubFirmwarePlugin).
+                figures.push(("PilotGain", self.joystick_gain() as f32));
                 figures
                     .into_iter()
                     .map(|(name, value)| {

@@ -1,6 +1,6 @@
 //! Joystick buttons through the vehicle: MANUAL_CONTROL's bitmask from the allowed station only,
 //! ArduSub's default BTNn_FUNCTION (arm, depth hold), a PARAM_SET that remaps a button, and the
-//! gain buttons scaling MANUAL's thrust.
+//! gain buttons scaling MANUAL's thrust (and the PilotGain QGC shows).
 
 use super::*;
 
@@ -96,6 +96,22 @@ fn gain_buttons_scale_manual_thrust() {
     let at_half = surge(&mut r);
     let out = r.gcs(buttons(1000, 1 << 11)); // gain_inc: 50 % -> 75 %
     assert!(texts(&out).contains("#Gain is 75%"), "{}", texts(&out));
+    let gain = |r: &Rig| {
+        r.v.build(ids::NAMED_VALUE_FLOAT)
+            .unwrap()
+            .into_iter()
+            .find_map(|m| match m {
+                MavMessage::NAMED_VALUE_FLOAT(n) if n.name.to_str().ok() == Some("PilotGain") => {
+                    Some(n.value)
+                }
+                _ => None,
+            })
+    };
+    assert_eq!(
+        gain(&r),
+        Some(0.75),
+        "NAMED_VALUE_FLOAT PilotGain, as ArduSub sends it"
+    );
     let at_three_quarters = surge(&mut r);
     assert!(
         (at_three_quarters / at_half - 1.5).abs() < 1e-6,
