@@ -67,11 +67,13 @@ fn the_lockstep_demo_flies_the_same_simulated_time_every_run() {
         );
     }
     // The same simulated duration in both runs. The demo's commands ride a real UDP link, so
-    // one may land a sample (20 ms) later than in the other run; 0.1 s allows for that, against
-    // a spread of 98 s before.
+    // one may land a sample (20 ms) later than in the other run, and the demo sees its arrival
+    // in LOCAL_POSITION_NED at 10 Hz, so that can move it by one report: 0.1 s and a sample
+    // (0.1 s exactly failed as 10.8 - 10.7 > 0.1 in floating point), against a spread of 98 s
+    // before.
     let (a, b) = (runs[0].1, runs[1].1);
     assert!(
-        (a - b).abs() <= 0.1,
+        (a - b).abs() <= 0.1 + 0.02 + 1e-9,
         "the demo arrived at {a} s in one run and {b} s in the other"
     );
 }
