@@ -197,7 +197,8 @@ async fn a_signed_arm_captured_before_a_restart_is_a_replay_after_it() {
 }
 
 /// Case 6: with signing on, an unsigned 14-byte PARAM_REQUEST_LIST brings no answer, while a
-/// signed one does (to every peer, the stranger included: the answer path is real).
+/// signed one does (the answer path is real), to the station that asked only: the stranger
+/// hears none of it.
 #[tokio::test]
 async fn with_signing_on_an_unsigned_param_request_list_is_not_answered() {
     let key = key_file("trust-amplify");
@@ -218,24 +219,29 @@ async fn with_signing_on_an_unsigned_param_request_list_is_not_answered() {
         target_component: 1,
     });
     stranger.send(&list);
-    let mut heartbeats = 0;
-    stranger
-        .wait_for(Duration::from_secs(10), "two heartbeats", |m| match m {
-            MavMessage::PARAM_VALUE(p) => panic!("unsigned list answered: {p:?}"),
-            MavMessage::HEARTBEAT(_) => {
-                heartbeats += 1;
-                (heartbeats == 2).then_some(())
-            }
-            _ => None,
-        })
-        .await;
+    no_param_value_within_two_heartbeats(&mut stranger, "unsigned list answered").await;
     gcs.send(&list);
-    stranger
-        .wait_for(Duration::from_secs(5), "PARAM_VALUE", |m| {
-            matches!(m, MavMessage::PARAM_VALUE(_)).then_some(())
-        })
+    gcs.wait_for(Duration::from_secs(5), "PARAM_VALUE", |m| {
+        matches!(m, MavMessage::PARAM_VALUE(_)).then_some(())
+    })
+    .await;
+    no_param_value_within_two_heartbeats(&mut stranger, "the station's list reached the stranger")
         .await;
     drop(sim);
+}
+
+/// Waits for two vehicle heartbeats on `gcs`; a PARAM_VALUE before them panics with `why`.
+async fn no_param_value_within_two_heartbeats(gcs: &mut Gcs, why: &str) {
+    let mut heartbeats = 0;
+    gcs.wait_for(Duration::from_secs(10), "two heartbeats", |m| match m {
+        MavMessage::PARAM_VALUE(p) => panic!("{why}: {p:?}"),
+        MavMessage::HEARTBEAT(_) => {
+            heartbeats += 1;
+            (heartbeats == 2).then_some(())
+        }
+        _ => None,
+    })
+    .await;
 }
 
 /// A MAVLink 2 frame of `message` from system `sysid` (more than 8 bits) with rust-mavlink's

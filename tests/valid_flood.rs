@@ -7,9 +7,16 @@
 //! control side had its own thread, the flood shared the loop with the plant link and the
 //! heartbeat stopped for seconds.
 //!
+//! The station also asks, once a second, for a parameter (PARAM_REQUEST_READ) and a mode
+//! (DO_SET_MODE, GUIDED again): it must get at least half of its answers during the flood, and
+//! none of the answers to the flood's own requests (its PARAM_VALUE FS_GCS_TIMEOUT, its
+//! PROTOCOL_VERSION and their COMMAND_ACK, its TIMESYNC reply): an answer goes to the station
+//! that asked only, as ArduPilot answers on the channel a request came in on. Before, every
+//! answer went to every peer, and the flood's answers crowded out the station's.
+//!
 //! Behaviour with wide margins (a shared machine): heartbeat gaps under 3 s, at least half the
-//! position reports. How long a control step takes under this flood is measured by
-//! `benches/flood.rs`.
+//! position reports and of the answers. How long a control step takes under this flood is
+//! measured by `benches/flood.rs`.
 
 use rovbridge_testkit as common;
 
@@ -49,6 +56,7 @@ async fn a_valid_flood_from_16_ports_neither_stops_control_nor_starves_telemetry
     let mut reached = None;
     let mut armed_at_end = false;
     let mut next_beat = start;
+    let (mut asked, mut params_answered, mut modes_answered, mut flood_answers) = (0, 0, 0, 0);
     while start.elapsed() < Duration::from_secs(SECS) {
         // The station's own 1 Hz heartbeat (its GCS failsafe must stay quiet).
         if Instant::now() >= next_beat {
@@ -58,6 +66,22 @@ async fn a_valid_flood_from_16_ports_neither_stops_control_nor_starves_telemetry
                 ..Default::default()
             }));
             next_beat += Duration::from_secs(1);
+            // The station's own requests (none of them is in the flood's repertoire).
+            gcs.send(&MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
+                param_index: -1,
+                target_system: 1,
+                target_component: 1,
+                param_id: "FS_GCS_ENABLE".into(),
+            }));
+            gcs.send(&MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+                command: MavCmd::MAV_CMD_DO_SET_MODE,
+                param1: 1.0,
+                param2: 4.0, // GUIDED, as flown
+                target_system: 1,
+                target_component: 1,
+                ..Default::default()
+            }));
+            asked += 1;
         }
         let Some(m) = gcs.recv(Duration::from_millis(100)).await else {
             continue;
@@ -72,6 +96,20 @@ async fn a_valid_flood_from_16_ports_neither_stops_control_nor_starves_telemetry
                     .base_mode
                     .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
             }
+            MavMessage::PARAM_VALUE(p) => match p.param_id.to_str() {
+                Ok("FS_GCS_ENABLE") => params_answered += 1,
+                _ => flood_answers += 1,
+            },
+            MavMessage::COMMAND_ACK(a) => match a.command {
+                MavCmd::MAV_CMD_DO_SET_MODE => modes_answered += 1,
+                _ => flood_answers += 1,
+            },
+            // Deprecated in the dialect, still what MAV_CMD_REQUEST_MESSAGE 300 brings.
+            #[allow(deprecated)]
+            MavMessage::PROTOCOL_VERSION(_) => flood_answers += 1,
+            // The answer to the flood's TIMESYNC request (ts1 = 1; the bridge's own requests
+            // carry tc1 = 0).
+            MavMessage::TIMESYNC(t) if t.tc1 != 0 && t.ts1 == 1 => flood_answers += 1,
             MavMessage::LOCAL_POSITION_NED(p) => {
                 positions += 1;
                 let d =
@@ -94,7 +132,9 @@ async fn a_valid_flood_from_16_ports_neither_stops_control_nor_starves_telemetry
     let longest_gap = edges.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
     println!(
         "valid flood: {} datagrams ({:.0}/s); {} heartbeats, longest gap {longest_gap:.2} s; \
-         {positions} LOCAL_POSITION_NED; target reached at {reached:?}",
+         {positions} LOCAL_POSITION_NED; target reached at {reached:?}; {asked} requests of \
+         each kind, {params_answered} PARAM_VALUE and {modes_answered} COMMAND_ACK answers; \
+         {flood_answers} answers to the flood heard",
         report.sent,
         report.rate(),
         beats.len()
@@ -113,6 +153,15 @@ async fn a_valid_flood_from_16_ports_neither_stops_control_nor_starves_telemetry
         "{positions} position reports in {SECS} s (10 Hz configured)"
     );
     assert!(reached.is_some(), "target not reached during the flood");
+    assert!(
+        params_answered * 2 >= asked && modes_answered * 2 >= asked,
+        "the station's answers during the flood: {params_answered} PARAM_VALUE and \
+         {modes_answered} COMMAND_ACK for {asked} requests each"
+    );
+    assert_eq!(
+        flood_answers, 0,
+        "answers to the flood's requests reached the station"
+    );
     assert!(
         armed_at_end,
         "still armed (no failsafe) at the end of the flood"

@@ -18,7 +18,8 @@ use crate::link::security::Notice;
 use crate::link::{Encoder, Inbound, Link, LinkError, LinkRx};
 use crate::plant_protocol::{apply_events, hand_to_vehicle, PlantProtocol};
 use crate::vehicle::{Completion, Dest, Effect, Request, Vehicle, PLANT_COMPONENT_ID, SYSTEM_ID};
-use mavlink::dialects::common::MavMessage;
+use mavlink::dialects::common::{MavMessage, PARAM_SET_DATA};
+use mavlink::{Message as _, MessageData as _};
 use std::collections::BTreeSet;
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
@@ -27,10 +28,55 @@ use std::time::{SystemTime, UNIX_EPOCH};
 use tokio::sync::{mpsc, oneshot, watch};
 use tokio::time::{Instant, MissedTickBehavior};
 
+/// The station a message came from: its link (index) and its peer there ([`Sender::addr`]:
+/// `None` on a serial link).
+///
+/// [`Sender::addr`]: crate::link::Sender::addr
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct Asker {
+    pub link: usize,
+    pub addr: Option<std::net::SocketAddr>,
+}
+
+/// An admitted ground-station message and who sent it.
+pub(super) struct Asked {
+    pub inbound: Inbound,
+    pub from: Asker,
+}
+
+/// An answer and the station it goes to.
+pub(super) struct Answer {
+    pub message: MavMessage,
+    pub to: Asker,
+}
+
+/// Who hears what the vehicle says while handling a ground-station message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Audience {
+    /// The station that asked only, as ArduPilot answers on the channel a request came in on
+    /// (GCS_MAVLINK's handlers send on their own `chan`): the answers to a flood go to the
+    /// flood.
+    Asker,
+    /// Every station on every link: a status text (ArduPilot's STATUSTEXT goes to every
+    /// channel) and the PARAM_VALUE a PARAM_SET brings (AP_Param's notify goes through
+    /// `GCS::send_parameter_value`, to all active channels), so that every station sees a
+    /// parameter change.
+    Everyone,
+}
+
+/// Who hears `said`, said while handling a message with id `request`.
+fn audience(request: u32, said: &MavMessage) -> Audience {
+    match said {
+        MavMessage::STATUSTEXT(_) => Audience::Everyone,
+        MavMessage::PARAM_VALUE(_) if request == PARAM_SET_DATA::ID => Audience::Everyone,
+        _ => Audience::Asker,
+    }
+}
+
 /// What the ground-station side hands the control side.
 pub(super) struct FromGcs {
     /// Admitted ground-station messages.
-    pub messages: mpsc::Receiver<Inbound>,
+    pub messages: mpsc::Receiver<Asked>,
     /// What the ground-station link's security layer has to say (key changes, refusals).
     pub notices: mpsc::UnboundedReceiver<Notice>,
 }
@@ -39,8 +85,8 @@ pub(super) struct FromGcs {
 pub(super) struct ToGcs {
     /// Heartbeat, streams, status texts: what the ground station must keep hearing.
     pub telemetry: mpsc::Sender<MavMessage>,
-    /// Answers to ground-station messages.
-    pub answers: mpsc::Sender<MavMessage>,
+    /// Answers to ground-station messages, each for the station that asked.
+    pub answers: mpsc::Sender<Answer>,
 }
 
 /// What the control side needs besides its links.
@@ -91,7 +137,8 @@ pub(super) fn spawn(
 #[derive(Clone, Copy)]
 enum Kind {
     Telemetry,
-    Answer,
+    /// Said while handling a message from this station (with this message id).
+    Answer(Asker, u32),
 }
 
 async fn run(side: ControlSide) -> Result<(), LinkError> {
@@ -179,9 +226,9 @@ async fn run(side: ControlSide) -> Result<(), LinkError> {
                 Kind::Telemetry
             }
             m = from_gcs.messages.recv(), if gcs_open => match m {
-                Some(m) => {
+                Some(Asked { inbound: m, from }) => {
                     vehicle.handle_gcs(clock.now(), &m.header, &m.message);
-                    Kind::Answer
+                    Kind::Answer(from, m.message.message_id())
                 }
                 // The ground-station side ended: the run is ending.
                 None => {
@@ -193,13 +240,19 @@ async fn run(side: ControlSide) -> Result<(), LinkError> {
         for (dest, msg) in vehicle.drain() {
             match dest {
                 Dest::Gcs => {
-                    let (queue, dropped) = match kind {
-                        Kind::Telemetry => {
-                            (&to_gcs.telemetry, &services.counters.telemetry_dropped)
+                    let sent = match kind {
+                        Kind::Answer(to, request) if audience(request, &msg) == Audience::Asker => {
+                            to_gcs
+                                .answers
+                                .try_send(Answer { message: msg, to })
+                                .map_err(|_| &services.counters.answers_dropped)
                         }
-                        Kind::Answer => (&to_gcs.answers, &services.counters.answers_dropped),
+                        _ => to_gcs
+                            .telemetry
+                            .try_send(msg)
+                            .map_err(|_| &services.counters.telemetry_dropped),
                     };
-                    if queue.try_send(msg).is_err() {
+                    if let Err(dropped) = sent {
                         dropped.fetch_add(1, Ordering::Relaxed);
                     }
                 }
@@ -315,4 +368,24 @@ async fn hand_over_queued(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::common::{
+        COMMAND_ACK_DATA, PARAM_REQUEST_READ_DATA, PARAM_VALUE_DATA, STATUSTEXT_DATA,
+    };
+
+    #[test]
+    fn answers_go_to_the_asker_and_texts_and_set_parameters_to_everyone() {
+        let value = MavMessage::PARAM_VALUE(PARAM_VALUE_DATA::default());
+        let read = PARAM_REQUEST_READ_DATA::ID;
+        assert_eq!(audience(read, &value), Audience::Asker);
+        assert_eq!(audience(PARAM_SET_DATA::ID, &value), Audience::Everyone);
+        let ack = MavMessage::COMMAND_ACK(COMMAND_ACK_DATA::default());
+        assert_eq!(audience(PARAM_SET_DATA::ID, &ack), Audience::Asker);
+        let text = MavMessage::STATUSTEXT(STATUSTEXT_DATA::default());
+        assert_eq!(audience(read, &text), Audience::Everyone);
+    }
 }

@@ -5,22 +5,29 @@
 //! is routed as ArduPilot routes between its channels ([`Router`]): handed to the control side
 //! (bounded queue) when it is for the vehicle or broadcast, forwarded unchanged to the other
 //! links its target was seen on, never back. What the control side says is encoded, signed per
-//! link and sent: telemetry on every link, answers on the links their target was seen on. It
-//! runs on the caller's runtime, never on the control thread: a flood costs this side its time,
-//! not the control loop's.
+//! link and sent: telemetry to every peer of every link, an answer to the station that asked
+//! only (its link and peer: [`Asker`]), as ArduPilot answers on the channel a request came in
+//! on, so the answers to a flood go to the flood. It runs on the caller's runtime, never on the
+//! control thread: a flood costs this side its time, not the control loop's.
 //!
 //! Fairness here: telemetry first (the heartbeat and the streams are never behind a flood),
 //! then inbound messages and answers in turn (one queued answer after each message taken in),
 //! so a flood of requests neither starves the answers to the real station nor the reading of
-//! its messages. A link lost for good is opened again every [`REOPEN_EVERY`] if it has a
+//! its messages. Each sender may hand the control side only so much ([`InboundLimiter`]:
+//! [`super::limiter::PER_SENDER`] messages a second and one list of each kind a second;
+//! proven stations each a share of their own, unproven senders one per link between them), so
+//! a valid flood costs the control thread a bounded time and strangers cannot use up the real
+//! station's lists. A link lost for good is opened again every [`REOPEN_EVERY`] if it has a
 //! [`GcsEndpoint::reopen`] address (a serial device); the signing replay state is written back
 //! every [`REPLAY_SAVE_EVERY`], and the tlog records every link.
 
+use super::control::{Answer, Asked, Asker};
+use super::limiter::{list_kind, InboundLimiter, Limited};
 use super::{QueueCounters, REOPEN_EVERY, REPLAY_SAVE_EVERY};
 use crate::link::routing::{Envelope, Router};
 use crate::link::security::Notice;
 use crate::link::tlog::Tlog;
-use crate::link::{Encoder, Inbound, Link, LinkAddr, LinkError, LinkRx, LinkTx, Security};
+use crate::link::{Encoder, Inbound, Link, LinkAddr, LinkError, LinkRx, LinkTx, Security, Sender};
 use crate::vehicle::{COMPONENT_ID, SYSTEM_ID};
 use mavlink::dialects::common::MavMessage;
 use mavlink::Message as _;
@@ -29,7 +36,7 @@ use std::sync::Arc;
 use std::time::Instant;
 use tokio::sync::mpsc;
 use tokio::task::JoinSet;
-use tokio::time::MissedTickBehavior;
+use tokio::time::{sleep_until, MissedTickBehavior};
 
 /// Admitted messages of all links waiting to be routed; the links' receivers take turns to
 /// fill it, and wait (each holding at most one message) while it is full.
@@ -46,10 +53,10 @@ pub struct GcsEndpoint {
 
 /// The ground-station side's queues to and from the control side.
 pub(super) struct Queues {
-    pub to_control: mpsc::Sender<Inbound>,
+    pub to_control: mpsc::Sender<Asked>,
     pub notices: mpsc::UnboundedSender<Notice>,
     pub telemetry: mpsc::Receiver<MavMessage>,
-    pub answers: mpsc::Receiver<MavMessage>,
+    pub answers: mpsc::Receiver<Answer>,
     pub counters: Arc<QueueCounters>,
 }
 
@@ -65,7 +72,8 @@ pub(super) struct GcsSide<'a> {
 /// What a link's receiver task reports. Nearly every event is a message: it is not boxed.
 #[allow(clippy::large_enum_variant)]
 enum Event {
-    Message(usize, Inbound),
+    /// A message of link `.0` and its sender there.
+    Message(usize, Inbound, Sender),
     /// Lost for good, being opened again.
     Down(usize, LinkError),
     /// Open again: its new sending half.
@@ -94,11 +102,17 @@ impl GcsSide<'_> {
         }
         drop(events_tx);
         let mut router = Router::new(SYSTEM_ID, COMPONENT_ID, txs.len(), Instant::now());
+        let mut limiter = InboundLimiter::<Asked>::default();
         loop {
+            let due = limiter.next_due();
             tokio::select! {
                 biased;
                 Some(m) = self.queues.telemetry.recv() => {
                     self.send(&mut enc, &m, &txs, (0..txs.len()).collect());
+                }
+                // Messages that waited for their sender's share, before new ones are read.
+                _ = sleep_until(due.unwrap_or_else(Instant::now).into()), if due.is_some() => {
+                    self.hand_on(&mut limiter);
                 }
                 _ = replay_save.tick() => {
                     if let Some(sec) = self.security.clone() {
@@ -106,10 +120,10 @@ impl GcsSide<'_> {
                     }
                 }
                 Some(ev) = events.recv() => match ev {
-                    Event::Message(i, m) => {
-                        self.take_in(&mut router, &txs, i, m);
+                    Event::Message(i, m, sender) => {
+                        self.take_in(&mut router, &mut limiter, &txs, i, m, sender);
                         if let Ok(a) = self.queues.answers.try_recv() {
-                            self.answer(&mut enc, &a, &txs, &router);
+                            self.answer(&mut enc, &a, &txs);
                         }
                     }
                     Event::Down(i, e) => {
@@ -119,16 +133,25 @@ impl GcsSide<'_> {
                     Event::Back(i, tx) => txs[i] = Some(tx),
                     Event::Lost(e) => return Err(e),
                 },
-                Some(a) = self.queues.answers.recv() => self.answer(&mut enc, &a, &txs, &router),
+                Some(a) = self.queues.answers.recv() => self.answer(&mut enc, &a, &txs),
             }
             self.pass_notices();
         }
     }
 
-    /// One admitted message from link `from`: recorded, routed (forwarded to other links
-    /// unchanged, dropped and counted beyond their forwarding budget), and passed on to the
-    /// control side if it is for the vehicle (dropped and counted when its queue is full).
-    fn take_in(&mut self, router: &mut Router, txs: &[Option<LinkTx>], from: usize, m: Inbound) {
+    /// One admitted message from `sender` on link `from`: recorded, routed (forwarded to
+    /// other links unchanged, dropped and counted beyond their forwarding budget), and passed
+    /// on to the control side with its sender if it is for the vehicle, unless its sender is
+    /// over its share ([`InboundLimiter`]) or the queue is full (dropped and counted).
+    fn take_in(
+        &mut self,
+        router: &mut Router,
+        limiter: &mut InboundLimiter<Asked>,
+        txs: &[Option<LinkTx>],
+        from: usize,
+        m: Inbound,
+        sender: Sender,
+    ) {
         if let Some(log) = self.tlog {
             log.record(&m.frame);
         }
@@ -144,12 +167,42 @@ impl GcsSide<'_> {
                 .forward_dropped
                 .fetch_add(d.over_budget.len() as u64, Ordering::Relaxed);
         }
-        if d.local && self.queues.to_control.try_send(m).is_err() {
-            self.queues
-                .counters
-                .inbound_dropped
-                .fetch_add(1, Ordering::Relaxed);
+        if !d.local {
+            return;
         }
+        let list = list_kind(&m.message);
+        let asked = Asked {
+            inbound: m,
+            from: Asker {
+                link: from,
+                addr: sender.addr,
+            },
+        };
+        let counters = &self.queues.counters;
+        match limiter.offer(from, sender, list, asked, Instant::now()) {
+            Ok(()) => self.hand_on(limiter),
+            Err(Limited::Rate) => {
+                counters
+                    .inbound_rate_limited
+                    .fetch_add(1, Ordering::Relaxed);
+            }
+            Err(Limited::List) => {
+                counters.lists_refused.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+    }
+
+    /// Hands the control side every message whose sender's share allows it now (dropped and
+    /// counted when its queue is full).
+    fn hand_on(&self, limiter: &mut InboundLimiter<Asked>) {
+        limiter.ready(Instant::now(), |asked| {
+            if self.queues.to_control.try_send(asked).is_err() {
+                self.queues
+                    .counters
+                    .inbound_dropped
+                    .fetch_add(1, Ordering::Relaxed);
+            }
+        });
     }
 
     /// Passes on what the security layer has to say (a key change, a refusal: produced while
@@ -162,13 +215,19 @@ impl GcsSide<'_> {
         }
     }
 
-    /// An answer goes where the station it is addressed to was seen (every link if nowhere).
-    fn answer(&self, enc: &mut Encoder, m: &MavMessage, txs: &[Option<LinkTx>], r: &Router) {
-        let links = r.answer_links(m.target_system_id(), Instant::now());
-        self.send(enc, m, txs, links);
+    /// An answer goes to the station that asked only: its link (if it is up) and its peer there.
+    fn answer(&self, enc: &mut Encoder, a: &Answer, txs: &[Option<LinkTx>]) {
+        let Some(tx) = txs.get(a.to.link).and_then(Option::as_ref) else {
+            return;
+        };
+        let frame = enc.encode(&a.message);
+        // Logged as it went on the wire: after signing.
+        if let (Some(log), Some(wire)) = (self.tlog, tx.send_frame_to(&frame, a.to.addr)) {
+            log.record(&wire);
+        }
     }
 
-    /// Encodes `m` once and sends it on `links`, signed by each link's layer.
+    /// Encodes `m` once and sends it to every peer of `links`, signed by each link's layer.
     fn send(&self, enc: &mut Encoder, m: &MavMessage, txs: &[Option<LinkTx>], links: Vec<usize>) {
         let frame = enc.encode(m);
         let mut logged = false;
@@ -209,7 +268,9 @@ async fn receive(
     loop {
         match rx.recv().await {
             Ok(m) => {
-                if events.send(Event::Message(i, m)).await.is_err() {
+                // Read at once: the next message may come from another peer.
+                let sender = rx.last_sender();
+                if events.send(Event::Message(i, m, sender)).await.is_err() {
                     return;
                 }
             }

@@ -10,8 +10,11 @@
 //!   reads, decodes and admits (security layer) every datagram, passes only admitted messages
 //!   for the vehicle on through a bounded queue ([`GCS_INBOUND_QUEUE`]), and encodes, signs and sends what the
 //!   vehicle says, telemetry before answers, each in a bounded queue of its own
-//!   ([`TELEMETRY_QUEUE`], [`ANSWER_QUEUE`]). Full queues drop and count
-//!   ([`QueueCounters`]) instead of waiting.
+//!   ([`TELEMETRY_QUEUE`], [`ANSWER_QUEUE`]); an answer goes to the station that asked only
+//!   (its link and peer), telemetry and status texts to every peer of every link. Each sender
+//!   hands the control side at most [`limiter::PER_SENDER`] messages and one list of each
+//!   kind a second (the unproven senders of a link share one such share). Full queues and
+//!   senders over their share drop and count ([`QueueCounters`]) instead of waiting.
 //!
 //! What the vehicle asks for that takes longer than a control cycle ([`Request`](crate::vehicle::Request): solving a
 //! certificate, writing the parameter file) runs on the blocking pool; its outcome comes back
@@ -25,6 +28,7 @@
 
 mod control;
 mod gcs;
+pub mod limiter;
 mod step_log;
 
 pub use gcs::GcsEndpoint;
@@ -287,8 +291,13 @@ pub const ANSWER_QUEUE: usize = 256;
 /// What the queues between the two sides dropped because they were full.
 #[derive(Debug, Default)]
 pub struct QueueCounters {
-    /// Admitted ground-station messages not handed to the control side.
+    /// Admitted ground-station messages not handed to the control side: queue full.
     pub inbound_dropped: AtomicU64,
+    /// ... sender over its message rate ([`limiter::PER_SENDER`]).
+    pub inbound_rate_limited: AtomicU64,
+    /// ... a list request repeated within [`limiter::LIST_EVERY`] by the same sender (or by
+    /// the unproven senders of the link).
+    pub lists_refused: AtomicU64,
     /// Telemetry messages not sent.
     pub telemetry_dropped: AtomicU64,
     /// Answers not sent.
@@ -302,19 +311,23 @@ impl QueueCounters {
     /// Logs what was dropped, if anything (at the end of a run).
     fn log(&self) {
         let get = |c: &AtomicU64| c.load(Ordering::Relaxed);
-        let (i, t, a, f) = (
+        let (i, r, l, t, a, f) = (
             get(&self.inbound_dropped),
+            get(&self.inbound_rate_limited),
+            get(&self.lists_refused),
             get(&self.telemetry_dropped),
             get(&self.answers_dropped),
             get(&self.forward_dropped),
         );
-        if i + t + a + f > 0 {
+        if i + r + l + t + a + f > 0 {
             tracing::warn!(
                 inbound = i,
+                rate_limited = r,
+                lists_refused = l,
                 telemetry = t,
                 answers = a,
                 forwarded = f,
-                "messages dropped between the ground-station and the control side (queues full)"
+                "messages dropped between the ground-station and the control side (queues full, senders over their share)"
             );
         }
     }

@@ -166,6 +166,18 @@ pub fn gcs_heartbeat() -> MavMessage {
     })
 }
 
+/// Who sent a message on a link ([`LinkRx::last_sender`]): the peer an answer goes back to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Sender {
+    /// The source address of its datagram (UDP) or of its connection (TCP); `None` on a serial
+    /// link, which has one peer.
+    pub addr: Option<SocketAddr>,
+    /// A proven station (its heartbeat passed the security layer: an allowed system id, signed
+    /// when signing is on), the link's configured peer (`udpout`, `tcpout`), or a serial
+    /// link's one peer; else an unproven sender, whose address anyone can spoof.
+    pub proven: bool,
+}
+
 /// A message received on a link.
 #[derive(Debug, Clone)]
 pub struct Inbound {
@@ -257,18 +269,22 @@ impl LinkTx {
     /// the vehicle. With signing on, bytes that are not one MAVLink 2 frame are dropped (and
     /// counted, `None`) rather than sent unsigned.
     pub fn send_frame<'a>(&self, bytes: &'a [u8]) -> Option<Cow<'a, [u8]>> {
-        let bytes = match &self.security {
-            None => Cow::Borrowed(bytes),
-            Some(sec) => match sec.outgoing(bytes) {
-                Some(b) => b,
-                None => {
-                    LinkStats::add(&self.stats.send_errors, 1);
-                    return None;
-                }
-            },
-        };
+        let bytes = self.signed(bytes)?;
         self.send_raw(&bytes);
         Some(bytes)
+    }
+
+    /// `bytes` signed by the link's layer (unchanged without one); `None` (counted): they
+    /// cannot be signed and must not go out unsigned.
+    fn signed<'a>(&self, bytes: &'a [u8]) -> Option<Cow<'a, [u8]>> {
+        let Some(sec) = &self.security else {
+            return Some(Cow::Borrowed(bytes));
+        };
+        let signed = sec.outgoing(bytes);
+        if signed.is_none() {
+            LinkStats::add(&self.stats.send_errors, 1);
+        }
+        signed
     }
 
     /// Sends a frame another station sent, unchanged (its own signature, if any, kept; never
@@ -283,6 +299,10 @@ impl LinkTx {
             TxKind::Tcp(t) => t.send(bytes),
             TxKind::Serial(s) => s.send(bytes),
         };
+        self.count(result);
+    }
+
+    fn count(&self, result: std::io::Result<()>) {
         match result {
             Ok(()) => LinkStats::add(&self.stats.sent, 1),
             Err(_) => LinkStats::add(&self.stats.send_errors, 1),
@@ -295,6 +315,28 @@ impl LinkTx {
             TxKind::Tcp(t) => Some(t.clients()),
             _ => None,
         }
+    }
+
+    /// Like [`LinkTx::send_frame`], but to the peer `to` only (the station that asked, as
+    /// ArduPilot answers on the channel a request came in on): one UDP peer, one TCP client
+    /// (gone: counted as a send error). `None` (a serial link's one peer) sends as
+    /// [`LinkTx::send_frame`] does.
+    pub fn send_frame_to<'a>(
+        &self,
+        bytes: &'a [u8],
+        to: Option<SocketAddr>,
+    ) -> Option<Cow<'a, [u8]>> {
+        let Some(to) = to else {
+            return self.send_frame(bytes);
+        };
+        let bytes = self.signed(bytes)?;
+        let result = match &self.inner {
+            TxKind::Udp(u) => u.send_to_one(&bytes, to),
+            TxKind::Tcp(t) => t.send_to_one(&bytes, to),
+            TxKind::Serial(s) => s.send(&bytes),
+        };
+        self.count(result);
+        Some(bytes)
     }
 }
 
@@ -316,8 +358,12 @@ impl LinkRx {
             self.since_yield += 1;
             match self.security.as_ref().map(|s| s.admit(&m)) {
                 None | Some(security::Verdict::Admit) => {
-                    if let (MavMessage::HEARTBEAT(_), RxKind::Udp(u)) = (&m.message, &self.inner) {
-                        u.prove_last();
+                    if let MavMessage::HEARTBEAT(_) = &m.message {
+                        match &self.inner {
+                            RxKind::Udp(u) => u.prove_last(),
+                            RxKind::Tcp(t) => t.prove_last(),
+                            RxKind::Serial(_) => {}
+                        }
                     }
                     return Ok(m);
                 }
@@ -333,6 +379,20 @@ impl LinkRx {
     pub fn stamp_arrivals(&mut self) {
         if let RxKind::Udp(u) = &mut self.inner {
             u.stamp_arrivals = true;
+        }
+    }
+
+    /// Who sent the message [`LinkRx::recv`] returned last (read it before the next
+    /// `recv`): its address, and whether it is proven ([`Sender::proven`]). A serial link's
+    /// one peer has no address and counts as proven (nobody else is on the wire).
+    pub fn last_sender(&self) -> Sender {
+        match &self.inner {
+            RxKind::Udp(u) => u.last_sender(),
+            RxKind::Tcp(t) => t.last_sender(),
+            RxKind::Serial(_) => Sender {
+                addr: None,
+                proven: true,
+            },
         }
     }
 

@@ -211,31 +211,20 @@ impl Router {
         }
         d
     }
-
-    /// The links an answer to `target_system` goes on: those it was seen on, or every link
-    /// when it is broadcast or was seen nowhere (ArduPilot answers on the request's channel;
-    /// the station that asked is on the links its system id was seen on).
-    pub fn answer_links(&self, target_system: Option<u8>, now: Instant) -> Vec<usize> {
-        let all = || (0..self.links.len()).collect();
-        match target_system {
-            None | Some(0) => all(),
-            Some(sys) => {
-                let seen: Vec<usize> = (0..self.links.len())
-                    .filter(|&i| self.links[i].has_system(sys, now))
-                    .collect();
-                if seen.is_empty() {
-                    all()
-                } else {
-                    seen
-                }
-            }
-        }
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    impl Router {
+        /// The links `system_id` was seen on.
+        fn seen_on(&self, system_id: u8, now: Instant) -> Vec<usize> {
+            (0..self.links.len())
+                .filter(|&i| self.links[i].has_system(system_id, now))
+                .collect()
+        }
+    }
 
     fn msg(sys: u8, comp: u8, target: Option<(u8, u8)>) -> Envelope {
         Envelope {
@@ -321,7 +310,7 @@ mod tests {
         r.route(1, &heartbeat(255, 190), t);
         let d = r.route(0, &heartbeat(1, 1), t);
         assert!(d.forward.is_empty());
-        assert_eq!(r.answer_links(Some(1), t), vec![0, 1]);
+        assert!(r.seen_on(1, t).is_empty());
     }
 
     #[test]
@@ -333,7 +322,7 @@ mod tests {
             r.route(0, &heartbeat(sys, 1), t);
         }
         assert_eq!(r.links[0].routes.len(), MAX_ROUTES_PER_LINK);
-        assert_eq!(r.answer_links(Some(255), t), vec![1]);
+        assert_eq!(r.seen_on(255, t), vec![1]);
     }
 
     #[test]
@@ -360,8 +349,8 @@ mod tests {
         let t = Instant::now();
         let mut r = Router::new(1, 1, 2, t);
         r.route(0, &heartbeat(255, 190), t);
-        assert_eq!(r.answer_links(Some(255), t), vec![0]);
+        assert_eq!(r.seen_on(255, t), vec![0]);
         let later = t + ROUTE_TTL;
-        assert_eq!(r.answer_links(Some(255), later), vec![0, 1]);
+        assert!(r.seen_on(255, later).is_empty());
     }
 }

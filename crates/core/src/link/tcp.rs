@@ -7,7 +7,9 @@
 //! link's), and its frames wait in the link's one bounded inbox, which clients take turns to
 //! fill (tokio's channel is fair), so a flooding client cannot starve another. Each client has
 //! a bounded write queue of its own: a client that does not read loses frames (counted), the
-//! others get theirs.
+//! others get theirs. An answer can go to the one client that asked ([`LinkRx::last_sender`],
+//! [`LinkTx::send_frame_to`]); a client is proven once its heartbeat passed the security
+//! layer, and a `tcpout` link's peer is proven from the start (it is configured).
 
 use super::codec::{decode_raw, is_standard, raw_frame};
 use super::{Inbound, Link, LinkError, LinkRx, LinkStats, LinkTx, RxKind, TxKind};
@@ -32,11 +34,20 @@ const WRITE_QUEUE: usize = 256;
 /// Decoded frames waiting for the receiver, from all clients together.
 const INBOX: usize = 64;
 
+/// One connected client.
+struct Client {
+    id: u64,
+    peer: SocketAddr,
+    queue: mpsc::Sender<Vec<u8>>,
+    /// Its heartbeat passed the security layer, or it is the configured `tcpout` peer.
+    proven: bool,
+}
+
 /// The clients' write queues, shared by the sending half and the tasks serving them.
 #[derive(Default)]
 struct Clients {
     next_id: u64,
-    queues: Vec<(u64, mpsc::Sender<Vec<u8>>)>,
+    queues: Vec<Client>,
 }
 
 type SharedClients = Arc<Mutex<Clients>>;
@@ -64,7 +75,7 @@ impl TcpTx {
             ));
         }
         let mut result = Ok(());
-        for (_, q) in &clients.queues {
+        for Client { queue: q, .. } in &clients.queues {
             if let Err(e) = q.try_send(bytes.to_vec()) {
                 if result.is_ok() {
                     result = Err(std::io::Error::new(
@@ -77,6 +88,21 @@ impl TcpTx {
         result
     }
 
+    /// Queues `bytes` for the client connected from `peer` only (gone: `NotConnected`; its
+    /// queue full: `WouldBlock`).
+    pub(crate) fn send_to_one(&self, bytes: &[u8], peer: SocketAddr) -> std::io::Result<()> {
+        let clients = lock(&self.clients);
+        let Some(c) = clients.queues.iter().find(|c| c.peer == peer) else {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::NotConnected,
+                "client gone",
+            ));
+        };
+        c.queue
+            .try_send(bytes.to_vec())
+            .map_err(|e| std::io::Error::new(std::io::ErrorKind::WouldBlock, e.to_string()))
+    }
+
     /// How many clients are connected.
     pub(crate) fn clients(&self) -> usize {
         lock(&self.clients).queues.len()
@@ -85,7 +111,10 @@ impl TcpTx {
 
 /// Receiving side: the frames of all clients, in the order they were decoded.
 pub(crate) struct TcpRx {
-    inbox: mpsc::Receiver<Inbound>,
+    inbox: mpsc::Receiver<(Inbound, SocketAddr)>,
+    clients: SharedClients,
+    /// The client of the message returned last.
+    last_from: Option<SocketAddr>,
     name: String,
     /// The task accepting (or connecting); it owns the clients' tasks, so dropping the
     /// receiver ends them all.
@@ -100,10 +129,39 @@ impl Drop for TcpRx {
 
 impl TcpRx {
     pub(crate) async fn recv(&mut self) -> Result<Inbound, LinkError> {
-        self.inbox
+        let (m, from) = self
+            .inbox
             .recv()
             .await
-            .ok_or_else(|| LinkError::Closed(self.name.clone()))
+            .ok_or_else(|| LinkError::Closed(self.name.clone()))?;
+        self.last_from = Some(from);
+        Ok(m)
+    }
+
+    /// The client of the message returned last, and whether it is proven (it may have left
+    /// since: then unproven).
+    pub(crate) fn last_sender(&self) -> super::Sender {
+        let proven = self.last_from.is_some_and(|from| {
+            lock(&self.clients)
+                .queues
+                .iter()
+                .any(|c| c.peer == from && c.proven)
+        });
+        super::Sender {
+            addr: self.last_from,
+            proven,
+        }
+    }
+
+    /// The client of the message returned last proved itself (an admitted heartbeat).
+    pub(crate) fn prove_last(&self) {
+        if let Some(from) = self.last_from {
+            for c in lock(&self.clients).queues.iter_mut() {
+                if c.peer == from {
+                    c.proven = true;
+                }
+            }
+        }
     }
 }
 
@@ -111,15 +169,16 @@ impl TcpRx {
 #[derive(Clone)]
 struct Shared {
     clients: SharedClients,
-    inbox: mpsc::Sender<Inbound>,
+    inbox: mpsc::Sender<(Inbound, SocketAddr)>,
     stats: Arc<LinkStats>,
     name: String,
 }
 
 impl Shared {
     /// Serves one connected client until it leaves: its reader until end of stream, its
-    /// writer as long as its queue is registered.
-    async fn serve(self, stream: TcpStream, peer: SocketAddr) {
+    /// writer as long as its queue is registered. `configured`: the peer a `tcpout` link
+    /// connects to (proven from the start).
+    async fn serve(self, stream: TcpStream, peer: SocketAddr, configured: bool) {
         let _ = stream.set_nodelay(true);
         let (reader, writer) = stream.into_split();
         let (queue, rx_queue) = mpsc::channel(WRITE_QUEUE);
@@ -127,7 +186,12 @@ impl Shared {
             let mut c = lock(&self.clients);
             c.next_id += 1;
             let id = c.next_id;
-            c.queues.push((id, queue));
+            c.queues.push(Client {
+                id,
+                peer,
+                queue,
+                proven: configured,
+            });
             id
         };
         tracing::info!(link = %self.name, %peer, "TCP client connected");
@@ -138,12 +202,12 @@ impl Shared {
             rx_queue,
             self.stats.clone(),
         )));
-        self.read(reader).await;
-        lock(&self.clients).queues.retain(|(i, _)| *i != id);
+        self.read(reader, peer).await;
+        lock(&self.clients).queues.retain(|c| c.id != id);
         tracing::info!(link = %self.name, %peer, "TCP client left");
     }
 
-    async fn read(&self, reader: OwnedReadHalf) {
+    async fn read(&self, reader: OwnedReadHalf, peer: SocketAddr) {
         let mut reader = AsyncMavlinkReader::new(reader);
         loop {
             match reader.read_any_raw_message::<MavMessage>().await {
@@ -151,7 +215,7 @@ impl Shared {
                 Ok(raw) => match decode_raw(&raw, raw_frame(&raw).to_vec()) {
                     Some(d) => {
                         LinkStats::add(&self.stats.received, 1);
-                        if self.inbox.send(d.inbound).await.is_err() {
+                        if self.inbox.send((d.inbound, peer)).await.is_err() {
                             return;
                         }
                     }
@@ -200,7 +264,7 @@ async fn accept_loop(listener: TcpListener, shared: Shared) {
                         drop(stream);
                         continue;
                     }
-                    served.spawn(shared.clone().serve(stream, peer));
+                    served.spawn(shared.clone().serve(stream, peer, false));
                 }
                 Err(e) => {
                     tracing::warn!(link = %shared.name, cause = %e, "TCP accept failed");
@@ -215,7 +279,7 @@ async fn accept_loop(listener: TcpListener, shared: Shared) {
 async fn connect_loop(peer: SocketAddr, shared: Shared) {
     loop {
         match TcpStream::connect(peer).await {
-            Ok(stream) => shared.clone().serve(stream, peer).await,
+            Ok(stream) => shared.clone().serve(stream, peer, true).await,
             Err(e) => tracing::debug!(link = %shared.name, cause = %e, "TCP peer not there yet"),
         }
         if shared.inbox.is_closed() {
@@ -240,8 +304,19 @@ fn link(
         name: name.clone(),
     });
     Link {
-        tx: LinkTx::new(TxKind::Tcp(TcpTx { clients }), stats.clone()),
-        rx: LinkRx::new(RxKind::Tcp(TcpRx { inbox, name, task })),
+        tx: LinkTx::new(
+            TxKind::Tcp(TcpTx {
+                clients: clients.clone(),
+            }),
+            stats.clone(),
+        ),
+        rx: LinkRx::new(RxKind::Tcp(TcpRx {
+            inbox,
+            clients,
+            last_from: None,
+            name,
+            task,
+        })),
         stats,
         local,
     }

@@ -45,6 +45,14 @@ impl UdpTx {
         self.fixed
     }
 
+    /// Sends to `to` only (the station that asked).
+    pub(crate) fn send_to_one(&self, bytes: &[u8], to: SocketAddr) -> std::io::Result<()> {
+        match &self.sender {
+            Some(s) => s.send_to(bytes, to).map(|_| ()),
+            None => self.socket.try_send_to(bytes, to).map(|_| ()),
+        }
+    }
+
     /// Sends to every peer; one peer that cannot take it (a full buffer, an ICMP error) does
     /// not keep the others from getting it. The first error is returned.
     pub(crate) fn send(&self, bytes: &[u8]) -> std::io::Result<()> {
@@ -90,6 +98,8 @@ pub(crate) struct UdpRx {
     queue: VecDeque<(Inbound, SocketAddr)>,
     /// Where the datagram of the message returned last came from.
     last_from: Option<SocketAddr>,
+    /// The link's configured peer (`udpout`), trusted like a proven one.
+    fixed: Option<SocketAddr>,
     stats: Arc<LinkStats>,
     name: String,
     buf: Vec<u8>,
@@ -188,6 +198,17 @@ impl UdpRx {
         Ok(())
     }
 
+    /// Who sent the message returned last: proven if it is the configured peer or a proven
+    /// peer ([`Peers`]).
+    pub(crate) fn last_sender(&self) -> super::Sender {
+        super::Sender {
+            addr: self.last_from,
+            proven: self
+                .last_from
+                .is_some_and(|a| Some(a) == self.fixed || lock(&self.peers).is_proven(a)),
+        }
+    }
+
     /// The sender of the message returned last proved itself (an admitted heartbeat).
     pub(crate) fn prove_last(&self) {
         if let Some(from) = self.last_from {
@@ -278,6 +299,7 @@ pub(super) fn from_socket(socket: UdpSocket, fixed: Option<SocketAddr>) -> Link 
         decoder: FrameDecoder::default(),
         queue: VecDeque::new(),
         last_from: None,
+        fixed,
         stats: stats.clone(),
         name: format!("udp:{local}"),
         // One byte more than the largest datagram taken: a larger one fills it.

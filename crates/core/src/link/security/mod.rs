@@ -51,15 +51,14 @@
 //! bridge comes back signing with the key it was last given, as ArduPilot does; without one the
 //! key lives in memory only.
 //!
-//! A station's PARAM_REQUEST_LIST or MISSION_REQUEST_LIST repeated within a second is refused
-//! ([`SecurityCounters::rate_limited`]; a few a second of all stations together): their
-//! answers are many times their size (see `answers.rs`).
+//! How often a station may ask for lists (PARAM_REQUEST_LIST, MISSION_REQUEST_LIST), whose
+//! answers are many times their size, is limited per sender (address) after admission, where
+//! the sender is known: the runner's `limiter`.
 //!
 //! Other refusals are silent on the wire (no COMMAND_ACK: an answer to every spoofed packet
 //! would be an amplifier) and logged at most once a second. The key is never logged, printed by `Debug`
 //! or sent anywhere.
 
-mod answers;
 mod key;
 mod plant;
 mod replay;
@@ -70,7 +69,6 @@ pub use plant::{plant_security, PLANT_LINK_ID};
 pub use replay::replay_file;
 pub use setup::{ArmedState, Notice};
 
-use answers::ListLimiter;
 use replay::Replay;
 
 use super::Inbound;
@@ -178,9 +176,6 @@ pub enum Refusal {
     /// A state-changing message from a system id outside the allow-list.
     #[error("system id not in the allow-list")]
     NotAllowed,
-    /// A list request (PARAM_REQUEST_LIST, MISSION_REQUEST_LIST) repeated too soon.
-    #[error("list request repeated too soon")]
-    RateLimited,
     /// A SETUP_SIGNING that was not obeyed (not for us, not on this link, armed, zero key
     /// while off).
     #[error("SETUP_SIGNING not obeyed")]
@@ -215,8 +210,6 @@ pub struct SecurityCounters {
     pub replayed: u64,
     /// State-changing messages refused because the sender is not in the allow-list.
     pub not_allowed: u64,
-    /// List requests refused by the rate limit.
-    pub rate_limited: u64,
     /// SETUP_SIGNING messages obeyed.
     pub setup_signing_accepted: u64,
     /// SETUP_SIGNING messages not obeyed (other than for a missing or bad signature).
@@ -234,7 +227,6 @@ impl SecurityCounters {
             + self.bad_signature
             + self.replayed
             + self.not_allowed
-            + self.rate_limited
             + self.setup_signing_refused
     }
 }
@@ -243,8 +235,6 @@ struct State {
     key: Option<SigningKey>,
     /// Our signing clock and the streams seen.
     replay: Replay,
-    /// When each station last had a list answered.
-    lists: ListLimiter,
     counters: SecurityCounters,
     last_log: Option<Instant>,
     suppressed: u64,
@@ -290,7 +280,6 @@ impl Security {
             state: Arc::new(Mutex::new(State {
                 key: config.key.filter(|k| !k.is_zero()),
                 replay: Replay::new(),
-                lists: ListLimiter::default(),
                 counters: SecurityCounters::default(),
                 last_log: None,
                 suppressed: 0,
@@ -301,7 +290,7 @@ impl Security {
     }
 
     /// The layer of another ground-station link of the same vehicle: the same key, replay
-    /// state, list limits, counters, allow-list and armed state (one key per vehicle, as
+    /// state, counters, allow-list and armed state (one key per vehicle, as
     /// ArduPilot has), but its own trust for SETUP_SIGNING (by the link's kind) and its own
     /// link id in our signatures.
     pub fn for_another_link(&self, accept_setup_signing: bool, link_id: u8) -> Self {
@@ -405,7 +394,6 @@ impl Security {
                     Refusal::BadSignature => st.counters.bad_signature += 1,
                     Refusal::Replay => st.counters.replayed += 1,
                     Refusal::NotAllowed => st.counters.not_allowed += 1,
-                    Refusal::RateLimited => st.counters.rate_limited += 1,
                     Refusal::SetupSigning => st.counters.setup_signing_refused += 1,
                 }
                 let now = Instant::now();
@@ -453,21 +441,6 @@ impl Security {
         }
         if let MavMessage::SETUP_SIGNING(s) = &inbound.message {
             return self.setup_signing(st, inbound, s);
-        }
-        // A list's kind: the message, and for missions the mission type (QGroundControl asks
-        // for the mission, fence and rally lists at once).
-        let list = match &inbound.message {
-            MavMessage::PARAM_REQUEST_LIST(_) => Some(0),
-            MavMessage::MISSION_REQUEST_LIST(m) => Some(1 + m.mission_type as u32),
-            _ => None,
-        };
-        if let Some(kind) = list {
-            if !st
-                .lists
-                .allow(inbound.header.system_id, kind, Instant::now())
-            {
-                return Verdict::Refused(Refusal::RateLimited);
-            }
         }
         Verdict::Admit
     }
