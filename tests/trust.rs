@@ -55,10 +55,15 @@ async fn setup_signing_while_armed_is_refused_and_said_why() {
     gcs.send(&arm_command(false));
     assert_disarmed_in_manual(&mut gcs).await;
 
-    // Disarmed, the owner sets the key: obeyed, and announced with its fingerprint only.
+    // Disarmed, the owner sets the key: obeyed, and announced with its fingerprint only, to
+    // every station (the stranger too: a status text is not an answer to the asker only).
+    stranger.drain(Duration::from_millis(1)).await;
     gcs.send(&setup_signing(KEY));
     let fingerprint = SigningKey::from_bytes(KEY).fingerprint();
     gcs.wait_text(&fingerprint, Duration::from_secs(5)).await;
+    stranger
+        .wait_text(&fingerprint, Duration::from_secs(5))
+        .await;
     assert_eq!(SigningKey::from_file(&key_file).unwrap().expose(), &KEY);
     drop(sim);
     let _ = std::fs::remove_dir_all(params.parent().unwrap());

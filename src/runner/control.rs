@@ -2,10 +2,12 @@
 //! own with a runtime of their own ([`spawn`]), so that no ground-station traffic, garbage or
 //! valid, is ever read, decoded, checked or answered on it.
 //!
-//! The ground-station side ([`super::gcs`]) hands over only admitted messages, through a
-//! bounded queue ([`FromGcs`]), and takes what the vehicle says through two bounded queues
-//! ([`ToGcs`]): telemetry (what the clock tick, the control steps and the completions produce:
-//! heartbeat, streams, status texts) and answers (what a ground-station message produced). A
+//! The ground-station side ([`super::gcs`]) hands over only admitted messages, each with the
+//! station that sent it ([`Asked`]), through a bounded queue ([`FromGcs`]), and takes what the
+//! vehicle says through two bounded queues ([`ToGcs`]): telemetry, for every station (what the
+//! clock tick, the control steps and the completions produce: heartbeat, streams, status
+//! texts) and answers, for the station that asked only (what its message produced; see
+//! [`Audience`] for what of that every station hears). A
 //! full queue drops and counts instead of waiting, so the control loop never waits on the
 //! ground-station side, and a flood of requests can only crowd out its own answers, never the
 //! heartbeat. The loop serves, in this order: the plant link (every sample already queued, then
