@@ -25,10 +25,11 @@
 //!   until GCS_RTT_MS comes, and its request after the first 250 got no reply.)
 //! - **Lists**: one PARAM_REQUEST_LIST, and one MISSION_REQUEST_LIST of each mission type, per
 //!   [`LIST_EVERY`] (QGroundControl asks for the mission, fence and rally lists at once): their
-//!   answers are many times their size (every parameter: x230 for PARAM_REQUEST_LIST), so a
-//!   sender repeating them would turn the link into an amplifier. A station's repeats cost only
-//!   its own share, so strangers cannot use up the real station's lists. (MAVLink FTP and
-//!   mission items are answered one message per request: the message limit bounds them.)
+//!   answers are many times their size (PARAM_REQUEST_LIST: every parameter, about 1.5 KB for
+//!   14 bytes with 41 parameters), so a sender repeating them would turn the link into an
+//!   amplifier. A station's repeats cost only its own share, so strangers cannot use up the
+//!   real station's lists. (MAVLink FTP and mission items are answered one message per
+//!   request: the message limit bounds them.)
 
 use crate::link::Sender;
 use mavlink::dialects::common::MavMessage;
