@@ -331,18 +331,16 @@ impl Security {
 
     /// Decides about one inbound message (and obeys SETUP_SIGNING, writing the key file if
     /// there is one: a small synchronous write, as rare as SETUP_SIGNING).
+    ///
+    /// The key file is written before the lock is let go: the key change's notice (taken by
+    /// whichever link's task sends notices next) is never out before the file is, and two
+    /// SETUP_SIGNINGs on two links leave the file holding the key that is in force.
     pub fn admit(&self, inbound: &Inbound) -> Verdict {
-        let (verdict, new_key) = {
-            let mut st = self.lock();
-            let verdict = self.record(&mut st, inbound);
-            // Only an obeyed SETUP_SIGNING is consumed: the key (or None) it left in force.
-            (
-                verdict,
-                (verdict == Verdict::Consumed).then(|| st.key.clone()),
-            )
-        };
-        if let (Some(key), Some(path)) = (new_key, &self.key_file) {
-            setup::persist(path, key.as_ref());
+        let st = &mut *self.lock();
+        let verdict = self.record(st, inbound);
+        // Only an obeyed SETUP_SIGNING is consumed: the key (or None) it left in force.
+        if let (Verdict::Consumed, Some(path)) = (verdict, &self.key_file) {
+            setup::persist(path, st.key.as_ref());
         }
         verdict
     }

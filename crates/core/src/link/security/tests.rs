@@ -316,6 +316,40 @@ fn setup_signing_writes_the_key_file_and_signing_off_removes_it() {
 }
 
 #[test]
+fn a_key_change_is_announced_only_once_its_file_is_written() {
+    // Another link's task takes the notices while SETUP_SIGNING is obeyed on this one. Before,
+    // the notice was out as soon as the lock was let go and the file written after it: a
+    // station told "Signing on, key ..." could find no key file yet (tests/trust.rs, 1 run in 3).
+    let dir = std::env::temp_dir().join(format!("rovbridge-keyorder-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("vehicle.signing.key");
+    for round in 0..20 {
+        let _ = std::fs::remove_file(&path);
+        let sec = Arc::new(Security::new(SecurityConfig {
+            key_file: Some(path.clone()),
+            accept_setup_signing: true,
+            ..Default::default()
+        }));
+        let watcher = {
+            let (sec, path) = (Arc::clone(&sec), path.clone());
+            std::thread::spawn(move || loop {
+                if !sec.take_notices().is_empty() {
+                    return path.exists();
+                }
+                std::thread::yield_now();
+            })
+        };
+        let frame = Encoder::new(255, 190).encode(&setup_signing(KEY));
+        assert_eq!(sec.admit(&inbound(&frame)), Verdict::Consumed);
+        assert!(
+            watcher.join().unwrap(),
+            "round {round}: the notice was out before the key file"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn an_unwritable_key_file_keeps_the_key_in_memory() {
     let sec = Security::new(SecurityConfig {
         key_file: Some("/nonexistent-dir/rovbridge/signing.key".into()),
