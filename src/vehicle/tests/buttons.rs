@@ -2,40 +2,16 @@
 //! ArduSub's default BTNn_FUNCTION (arm, depth hold), a PARAM_SET that remaps a button, and the
 //! gain buttons scaling MANUAL's thrust (and the PilotGain QGC shows).
 
+use super::pilot::{manual_control, wrench};
 use super::*;
 
 fn buttons(x: i16, bits: u16) -> MavMessage {
-    MavMessage::MANUAL_CONTROL(MANUAL_CONTROL_DATA {
-        target: 1,
-        x,
-        y: 0,
-        z: 500,
-        r: 0,
-        buttons: bits,
-        ..Default::default()
-    })
+    manual_control(x, 500, bits)
 }
 
 /// Surge force of the command for a state sample at rest.
 fn surge(r: &mut Rig) -> f64 {
-    r.now += Duration::from_millis(20);
-    r.stamp += 20_000;
-    let s = StateSample {
-        stamp: Stamp(r.stamp),
-        eta: nalgebra::Vector6::new(0.0, 0.0, 2.0, 0.0, 0.0, 0.0),
-        nu: nalgebra::Vector6::zeros(),
-    };
-    r.v.handle_plant(r.now, &MavHeader::default(), &contract::state_message(&s));
-    r.v.step(r.now);
-    let model = r.v.params().model().unwrap();
-    let cmd =
-        r.v.drain()
-            .find_map(|(d, m)| match (d, m) {
-                (Dest::Plant, MavMessage::HIL_ACTUATOR_CONTROLS(c)) => Some(c),
-                _ => None,
-            })
-            .expect("a command");
-    model.wrench(&contract::parse_command(&cmd, &model).thrusts)[0]
+    wrench(r)[0]
 }
 
 #[test]

@@ -5,19 +5,24 @@
 use super::*;
 
 fn sticks(x: i16, z: i16) -> MavMessage {
+    manual_control(x, z, 0)
+}
+
+/// A MANUAL_CONTROL to the vehicle: surge stick `x`, throttle `z`, the `buttons` bitmask.
+pub(super) fn manual_control(x: i16, z: i16, buttons: u16) -> MavMessage {
     MavMessage::MANUAL_CONTROL(MANUAL_CONTROL_DATA {
         target: 1,
         x,
         y: 0,
         z,
         r: 0,
-        buttons: 0,
+        buttons,
         ..Default::default()
     })
 }
 
 /// One state sample at rest and the body wrench of the command the step sends for it.
-fn wrench(r: &mut Rig) -> nalgebra::Vector6<f64> {
+pub(super) fn wrench(r: &mut Rig) -> nalgebra::Vector6<f64> {
     r.now += Duration::from_millis(20);
     r.stamp += 20_000;
     let s = StateSample {
