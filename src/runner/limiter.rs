@@ -25,8 +25,8 @@
 //!   until GCS_RTT_MS comes, and its request after the first 250 got no reply.)
 //! - **Lists**: one PARAM_REQUEST_LIST, and one MISSION_REQUEST_LIST of each mission type, per
 //!   [`LIST_EVERY`] (QGroundControl asks for the mission, fence and rally lists at once): their
-//!   answers are many times their size (PARAM_REQUEST_LIST: every parameter, about 1.5 KB for
-//!   14 bytes with 41 parameters), so a sender repeating them would turn the link into an
+//!   answers are many times their size (PARAM_REQUEST_LIST: every parameter, about 2.7 KB for
+//!   14 bytes with 73 parameters), so a sender repeating them would turn the link into an
 //!   amplifier. A station's repeats cost only its own share, so strangers cannot use up the
 //!   real station's lists. (MAVLink FTP and mission items are answered one message per
 //!   request: the message limit bounds them.)
